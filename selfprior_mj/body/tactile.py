@@ -1,0 +1,178 @@
+r"""The tactile skin: the paper's proximity rule, rasterised on the taxel grid.
+
+The paper (§4.2) lights the left forearm's sensor array "whenever the right hand is above the left
+forearm at a height of <= 10 mm ... with intensity inversely proportional to the hand's height", and a
+sticker reads as touch wherever it lies. Contact sensors light about one taxel per contact point
+and know nothing of height, so the rule is computed here from geometry instead (see
+``shared/notes/field-notes.md``).
+
+Conventions, fixed once here and used everywhere:
+
+- **Grid coordinates** ``(u, v, w)`` in metres: ``u`` along the grid (the site's x axis), ``v``
+  across it (the site's y axis), both measured from the grid's corner, so the surface spans
+  ``[0, size_u] x [0, size_v]``; ``w`` is the height above the sensor plane.
+- **Taxel** ``[i, j]`` covers ``u in [i, i + 1) * pitch_u`` and ``v in [j, j + 1) * pitch_v``; its
+  centre is at ``(i + 1/2, j + 1/2) * pitch``. Array index 0 is the elbow end / the forearm edge.
+- **A disk presses a taxel** when the taxel's centre lies in the disk (boundary included). A hand
+  whose centre is just off the edge still presses the taxels its disk covers.
+- **Height law (linear)**: a hand of height ``w`` presses with intensity
+  ``1 - w / touch_range`` for ``0 <= w <= touch_range`` (1 at contact, 0.5 at 5 mm, 0 at 10 mm)
+  and not at all above it; ``w < 0`` reads 1. "Inversely proportional" cannot be taken literally
+  (``1 / w`` has no maximum), and a linear fall to zero at the range is the simplest law with the
+  stated end points.
+- **Sticker**: taxels under an attached sticker read 1; where hand and sticker overlap, the
+  larger intensity wins.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+__all__ = ["TactileGrid"]
+
+GRID_SITE = "tactile_grid"
+SHAPE_NUMERIC = "tactile_grid_shape"
+RANGE_NUMERIC = "tactile_range"
+
+
+@dataclass(frozen=True)
+class TactileGrid:
+    """A planar taxel grid and the proximity rule that reads it.
+
+    Arguments:
+        shape: Taxels ``(along, across)``, e.g. ``(80, 30)``.
+        size: Extent ``(along, across)`` of the sensor surface in metres, e.g. ``(0.08, 0.03)``.
+        touch_range: Height in metres above which a hand presses nothing (0.01 in the paper).
+
+    Example:
+        >>> grid = TactileGrid(shape=(80, 30), size=(0.08, 0.03), touch_range=0.01)
+        >>> frame = grid.read(hand=(0.04, 0.015, 0.0), hand_radius=0.006)
+        >>> frame.shape, float(frame.max()), int((frame == 1).sum())
+        ((80, 30), 1.0, 112)
+    """
+
+    shape: tuple[int, int]
+    size: tuple[float, float]
+    touch_range: float
+    _centres_u: np.ndarray = field(init=False, repr=False, compare=False)
+    _centres_v: np.ndarray = field(init=False, repr=False, compare=False)
+    _pitch: tuple[float, float] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        n_u, n_v = (int(n) for n in self.shape)
+        if n_u < 1 or n_v < 1 or (n_u, n_v) != tuple(self.shape):
+            raise ValueError(f"tactile grid shape must be two positive integers, got {self.shape}")
+        if not (self.size[0] > 0 and self.size[1] > 0):
+            raise ValueError(f"tactile grid size must be positive (metres), got {self.size}")
+        if not self.touch_range > 0:
+            raise ValueError(f"touch_range must be positive (metres), got {self.touch_range}")
+        object.__setattr__(self, "shape", (n_u, n_v))
+        object.__setattr__(self, "size", (float(self.size[0]), float(self.size[1])))
+        p_u, p_v = self.size[0] / n_u, self.size[1] / n_v
+        object.__setattr__(self, "_pitch", (p_u, p_v))
+        object.__setattr__(self, "_centres_u", (np.arange(n_u) + 0.5) * p_u)
+        object.__setattr__(self, "_centres_v", (np.arange(n_v) + 0.5) * p_v)
+
+    @classmethod
+    def from_model(cls, model: mujoco.MjModel) -> TactileGrid:
+        """Reads the grid a body defines in its MJCF.
+
+        The body must have a box site ``tactile_grid`` (its x/y half-sizes give the surface) and
+        the custom numerics ``tactile_grid_shape`` (2 values) and ``tactile_range`` (1 value).
+        """
+        try:
+            site = model.site(GRID_SITE)
+            shape = model.numeric(SHAPE_NUMERIC).data
+            touch_range = model.numeric(RANGE_NUMERIC).data
+        except KeyError as err:
+            raise ValueError(
+                f"the body defines no tactile grid: it needs a box site {GRID_SITE!r} and custom "
+                f"numerics {SHAPE_NUMERIC!r} (taxels along, across) and {RANGE_NUMERIC!r} "
+                f"(metres); missing: {err}"
+            ) from None
+        if len(shape) != 2 or len(touch_range) != 1:
+            raise ValueError(
+                f"{SHAPE_NUMERIC!r} needs 2 values and {RANGE_NUMERIC!r} 1, got "
+                f"{len(shape)} and {len(touch_range)}"
+            )
+        if int(site.type[0]) != int(mujoco.mjtGeom.mjGEOM_BOX):
+            raise ValueError(f"site {GRID_SITE!r} must be a box (its x/y half-sizes span the grid)")
+        half = site.size
+        return cls(
+            shape=(int(shape[0]), int(shape[1])),
+            size=(2.0 * float(half[0]), 2.0 * float(half[1])),
+            touch_range=float(touch_range[0]),
+        )
+
+    @property
+    def pitch(self) -> tuple[float, float]:
+        """Taxel spacing ``(along, across)`` in metres."""
+        return self._pitch
+
+    @property
+    def taxel_centres(self) -> tuple[np.ndarray, np.ndarray]:
+        """Taxel centre coordinates ``(u of each row, v of each column)`` in metres."""
+        return self._centres_u.copy(), self._centres_v.copy()
+
+    def intensity(self, height: float) -> float:
+        """The linear height law: ``clip(1 - height / touch_range, 0, 1)``."""
+        return min(1.0, max(0.0, 1.0 - height / self.touch_range))
+
+    def contains(self, u: float, v: float, margin: float = 0.0) -> bool:
+        """Whether ``(u, v)`` lies on the surface shrunk by ``margin`` metres on every side."""
+        return margin <= u <= self.size[0] - margin and margin <= v <= self.size[1] - margin
+
+    def distance_to_surface(self, u: float, v: float) -> float:
+        """In-plane distance (m) from ``(u, v)`` to the sensor surface; 0 on it."""
+        du = max(-u, u - self.size[0], 0.0)
+        dv = max(-v, v - self.size[1], 0.0)
+        return math.hypot(du, dv)
+
+    def press(self, out: np.ndarray, u: float, v: float, radius: float, intensity: float) -> None:
+        """Raises the taxels whose centres lie in the disk ``(u, v, radius)`` to ``intensity``.
+
+        Only the disk's bounding box of taxels is touched, so the cost does not grow with the grid.
+        """
+        if intensity <= 0.0:
+            return
+        p_u, p_v = self._pitch
+        i0 = max(0, math.ceil((u - radius) / p_u - 0.5))
+        i1 = min(self.shape[0], math.floor((u + radius) / p_u - 0.5) + 1)
+        j0 = max(0, math.ceil((v - radius) / p_v - 0.5))
+        j1 = min(self.shape[1], math.floor((v + radius) / p_v - 0.5) + 1)
+        if i0 >= i1 or j0 >= j1:
+            return
+        du = self._centres_u[i0:i1] - u
+        dv = self._centres_v[j0:j1] - v
+        # A relative tolerance keeps taxels exactly on the rim inside despite rounding.
+        inside = np.add.outer(du * du, dv * dv) <= radius * radius * (1.0 + 1e-9)
+        patch = out[i0:i1, j0:j1]
+        np.maximum(patch, np.float32(intensity), out=patch, where=inside)
+
+    def read(
+        self,
+        hand: tuple[float, float, float] | np.ndarray,
+        hand_radius: float,
+        sticker: tuple[float, float] | np.ndarray | None = None,
+        sticker_radius: float = 0.0,
+    ) -> np.ndarray:
+        """One tactile frame, float32 of ``shape`` in [0, 1].
+
+        Arguments:
+            hand: Hand centre ``(u, v, w)`` in grid coordinates (metres).
+            hand_radius: Radius of the hand's disk (metres).
+            sticker: Sticker centre ``(u, v)`` in grid coordinates, or ``None`` when none is on.
+            sticker_radius: Radius of the sticker (metres).
+        """
+        frame = np.zeros(self.shape, dtype=np.float32)
+        u, v, w = np.asarray(hand, dtype=float).tolist()
+        if w <= self.touch_range:
+            self.press(frame, u, v, hand_radius, self.intensity(w))
+        if sticker is not None:
+            su, sv = np.asarray(sticker, dtype=float).tolist()
+            self.press(frame, su, sv, sticker_radius, 1.0)
+        return frame

@@ -1,0 +1,255 @@
+r"""The sticker-reaching task of the paper's continuous environment (§4.2).
+
+A caregiver may attach a sticker to the infant's tactile left forearm; the sticker comes off when
+the right hand's centre stays within the sum of the two radii of it for 10 consecutive steps.
+There is no reward: whatever the agent does, it does from its own drive (the self-prior).
+
+The task reads everything body-specific from the MJCF through
+:class:`~selfprior_mj.body.InfantPhysics` (controlled joints and their step sizes, the tactile
+grid, the hand and sticker radii), so a body with more joints needs no change here.
+
+Step timing. The observation after ``t`` steps is "time ``t``" (``t = 0`` from ``reset``). With
+``attach_step = k`` the sticker is attached when time ``k`` is reached, so the observation at time
+``k`` is the first to show it (``k = 0``: from the first observation). A time counts towards
+removal when the hand is within reach of an attached sticker at it; the count starts with the
+first time after attachment and the sticker is gone from the observation of the ``n``-th
+consecutive such time (``removal_steps = n``).
+"""
+
+from __future__ import annotations
+
+import collections
+import math
+
+import numpy as np
+from dm_control.suite import base
+from dm_env import specs
+
+from selfprior_mj.body import InfantPhysics
+
+__all__ = ["StickerReach"]
+
+_DEFAULT_EPISODE_LENGTH = 1000
+_WORKSPACE_MARGIN = 0.015  # m, the paper's "within 15 mm of the forearm's surface"
+_REMOVAL_STEPS = 10
+_MAX_POSE_DRAWS = 100_000
+
+
+class StickerReach(base.Task):
+    """Reach for and remove a sticker on the left forearm, with no reward.
+
+    Arguments:
+        attach_step: Time at which the caregiver attaches a sticker at a random place fully on
+            the grid; ``None`` never, ``0`` from the first observation.
+        episode_length: Steps per episode (1000 in the paper).
+        workspace_margin: Largest in-plane distance (m) from the hand centre to the sensor
+            surface; an action that would take the hand further is discarded (15 mm).
+        removal_steps: Consecutive steps within reach that remove the sticker (10).
+        random: Seed or ``numpy.random.RandomState``; all of the task's randomness comes from it.
+    """
+
+    def __init__(
+        self,
+        attach_step: int | None = None,
+        episode_length: int = _DEFAULT_EPISODE_LENGTH,
+        workspace_margin: float = _WORKSPACE_MARGIN,
+        removal_steps: int = _REMOVAL_STEPS,
+        random: int | np.random.RandomState | None = None,
+    ) -> None:
+        if attach_step is not None and (not _is_int(attach_step) or attach_step < 0):
+            raise ValueError(f"attach_step must be None or an integer >= 0, got {attach_step!r}")
+        if not _is_int(episode_length) or episode_length < 1:
+            raise ValueError(f"episode_length must be an integer >= 1, got {episode_length!r}")
+        if not _is_int(removal_steps) or removal_steps < 1:
+            raise ValueError(f"removal_steps must be an integer >= 1, got {removal_steps!r}")
+        if not (isinstance(workspace_margin, (int, float)) and workspace_margin >= 0):
+            raise ValueError(f"workspace_margin must be >= 0 metres, got {workspace_margin!r}")
+        super().__init__(random=random)
+        self.attach_step = attach_step
+        self.episode_length = int(episode_length)
+        self.workspace_margin = float(workspace_margin)
+        self.removal_steps = int(removal_steps)
+        self._time = 0
+        self._sticker_attached = False
+        self._steps_in_contact = 0
+        self._action_discarded = False
+
+    # -- episode ----------------------------------------------------------------------------
+
+    def initialize_episode(self, physics: InfantPhysics) -> None:
+        """Draws a random valid pose (uniform in joint space, rejecting invalid poses)."""
+        joints = physics.controlled_joints
+        for _ in range(_MAX_POSE_DRAWS):
+            physics.set_joint_positions(self.random.uniform(joints.low, joints.high))
+            if self.pose_is_valid(physics):
+                break
+        else:
+            raise RuntimeError(
+                f"no valid pose in {_MAX_POSE_DRAWS} draws: the hand's workspace does not come "
+                f"within {self.workspace_margin * 1e3:.1f} mm of the tactile grid"
+            )
+        self._time = 0
+        self._action_discarded = False
+        self.detach_sticker(physics)
+        if self.attach_step == 0:
+            self.attach_sticker(physics)
+        super().initialize_episode(physics)
+
+    def before_step(self, action: np.ndarray, physics: InfantPhysics) -> None:
+        """Moves the controlled joints by ``step_size * clip(action, -1, 1)``, clipped to their
+        ranges; if that would take the hand out of the workspace, keeps the previous pose."""
+        joints = physics.controlled_joints
+        action = np.asarray(action, dtype=float)
+        if action.shape != (len(joints),):
+            raise ValueError(
+                f"action must have shape ({len(joints)},) for joints {joints.names}, "
+                f"got {action.shape}"
+            )
+        if not np.isfinite(action).all():
+            raise ValueError(f"action must be finite, got {action}")
+        previous = physics.joint_positions()
+        # np.minimum/np.maximum rather than np.clip: the same result at a third of the cost.
+        step = joints.step_sizes * np.minimum(np.maximum(action, -1.0), 1.0)
+        physics.set_joint_positions(np.minimum(np.maximum(previous + step, joints.low), joints.high))
+        self._action_discarded = not self.pose_is_valid(physics)
+        if self._action_discarded:
+            physics.set_joint_positions(previous)
+
+    def after_step(self, physics: InfantPhysics) -> None:
+        """Advances time, counts steps within reach of the sticker, removes or attaches it."""
+        self._time += 1
+        if self._sticker_attached:
+            within = self.hand_to_sticker_distance(physics) <= self.reach_distance(physics)
+            self._steps_in_contact = self._steps_in_contact + 1 if within else 0
+            if self._steps_in_contact >= self.removal_steps:
+                self.detach_sticker(physics)
+        if self.attach_step is not None and self._time == self.attach_step:
+            self.attach_sticker(physics)
+
+    # -- observation, reward, termination ---------------------------------------------------
+
+    def get_observation(self, physics: InfantPhysics) -> collections.OrderedDict:
+        """``proprioception``: the controlled joints' positions (rad, rad, m for the paper's body);
+        ``tactile``: the taxel grid in [0, 1]. Both float32."""
+        return collections.OrderedDict(
+            proprioception=physics.joint_positions().astype(np.float32),
+            tactile=physics.tactile(self._sticker_attached),
+        )
+
+    def observation_spec(self, physics: InfantPhysics) -> collections.OrderedDict:
+        """Bounded specs: joint ranges for proprioception, [0, 1] for touch."""
+        joints = physics.controlled_joints
+        return collections.OrderedDict(
+            proprioception=specs.BoundedArray(
+                (len(joints),),
+                np.float32,
+                joints.ranges[:, 0].astype(np.float32),
+                joints.ranges[:, 1].astype(np.float32),
+                name="proprioception",
+            ),
+            tactile=specs.BoundedArray(
+                physics.tactile_grid.shape, np.float32, 0.0, 1.0, name="tactile"
+            ),
+        )
+
+    def get_reward(self, physics: InfantPhysics) -> float:
+        """Always 0.0: the task defines no reward. The agent's drive is intrinsic (expected free
+        energy under its self-prior), and rewarding reaching would defeat the experiment."""
+        return 0.0
+
+    def get_termination(self, physics: InfantPhysics) -> float | None:
+        """Ends the episode (discount 1: a time limit, not a terminal state) after
+        ``episode_length`` steps. Removing the sticker does not end it."""
+        return 1.0 if self._time >= self.episode_length else None
+
+    # -- the caregiver ----------------------------------------------------------------------
+
+    def attach_sticker(
+        self, physics: InfantPhysics, position: tuple[float, float] | None = None
+    ) -> None:
+        """Attaches the sticker at ``position = (along, across)`` in metres in grid coordinates
+        (from the grid's corner; see :mod:`selfprior_mj.body.tactile`), or at a random place
+        fully on the grid when ``None``."""
+        grid, radius = physics.tactile_grid, physics.sticker_radius
+        if position is None:
+            position = (
+                self.random.uniform(radius, grid.size[0] - radius),
+                self.random.uniform(radius, grid.size[1] - radius),
+            )
+        u, v = (float(x) for x in position)
+        if not grid.contains(u, v, margin=radius):
+            raise ValueError(
+                f"sticker at (along, across) = ({u:.4f}, {v:.4f}) m is not fully on the grid: "
+                f"its centre must lie in [{radius}, {grid.size[0] - radius:.4f}] x "
+                f"[{radius}, {grid.size[1] - radius:.4f}] m"
+            )
+        physics.place_sticker(u, v, visible=True)
+        self._sticker_attached = True
+        self._steps_in_contact = 0
+
+    def detach_sticker(self, physics: InfantPhysics) -> None:
+        """Removes the sticker (if any)."""
+        physics.show_sticker(False)
+        self._sticker_attached = False
+        self._steps_in_contact = 0
+
+    @property
+    def sticker_attached(self) -> bool:
+        """Whether a sticker is on the skin now."""
+        return self._sticker_attached
+
+    # -- geometry rules and evaluation-only quantities (never part of the observation) ------
+
+    def pose_is_valid(self, physics: InfantPhysics) -> bool:
+        """The hand centre lies within ``workspace_margin`` of the sensor surface (in its plane)
+        and not below it."""
+        u, v, w = physics.hand_position().tolist()
+        grid = physics.tactile_grid
+        return w >= -1e-12 and grid.distance_to_surface(u, v) <= self.workspace_margin + 1e-12
+
+    def reach_distance(self, physics: InfantPhysics) -> float:
+        """Hand and sticker touch when their centres are this close (m): the sum of the radii."""
+        return physics.hand_radius + physics.sticker_radius
+
+    def hand_to_sticker_distance(self, physics: InfantPhysics) -> float:
+        """3-D distance (m) from the hand centre to the sticker centre; ``nan`` with no sticker."""
+        if not self._sticker_attached:
+            return math.nan
+        u, v, w = physics.hand_position().tolist()
+        su, sv = physics.sticker_position().tolist()
+        return math.sqrt((u - su) ** 2 + (v - sv) ** 2 + w * w)
+
+    @property
+    def steps_in_contact(self) -> int:
+        """Consecutive steps, up to now, with the hand within reach of the sticker."""
+        return self._steps_in_contact
+
+    @property
+    def time(self) -> int:
+        """Steps taken since the episode's first observation."""
+        return self._time
+
+    @property
+    def action_discarded(self) -> bool:
+        """Whether the last action was discarded by the workspace rule."""
+        return self._action_discarded
+
+    def info(self, physics: InfantPhysics) -> dict:
+        """Evaluation-only state, for logging and figures. Agents must not train on it."""
+        hand = physics.hand_position()
+        return {
+            "time": self._time,
+            "sticker_attached": self._sticker_attached,
+            "sticker_position": (
+                physics.sticker_position().tolist() if self._sticker_attached else None
+            ),
+            "hand_position": hand.tolist(),
+            "hand_on_grid": bool(physics.tactile_grid.contains(hand[0], hand[1])),
+            "hand_to_sticker_distance": self.hand_to_sticker_distance(physics),
+            "steps_in_contact": self._steps_in_contact,
+            "action_discarded": self._action_discarded,
+        }
+
+
+def _is_int(value: object) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
