@@ -19,6 +19,8 @@ def path(name: str) -> str:
     """Absolute path of a body file shipped with the package, e.g. ``path("infant.xml")``."""
     file = resources.files(__name__) / name
     if not file.is_file():
-        available = sorted(p.name for p in resources.files(__name__).iterdir() if p.suffix == ".xml")
+        available = sorted(
+            p.name for p in resources.files(__name__).iterdir() if p.suffix == ".xml"
+        )
         raise FileNotFoundError(f"no body {name!r} in selfprior_mj.assets; available: {available}")
     return str(Path(str(file)))

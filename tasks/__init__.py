@@ -44,9 +44,9 @@ def make_physics(body: str) -> InfantPhysics:
     return InfantPhysics.from_xml_path(assets.path(body))
 
 
-def _environment(body: str, seed: int | np.random.RandomState | None, **options: object) -> (
-    control.Environment
-):
+def _environment(
+    body: str, seed: int | np.random.RandomState | None, **options: object
+) -> control.Environment:
     physics = make_physics(body)
     task = StickerReach(random=seed, **options)
     # The task ends episodes itself (StickerReach.get_termination), counting steps exactly.
@@ -69,9 +69,7 @@ def sticker_reach_arm5(
     return _environment("infant_arm5.xml", seed, **options)
 
 
-_OPTIONS = tuple(
-    name for name in inspect.signature(StickerReach).parameters if name != "random"
-)
+_OPTIONS = tuple(name for name in inspect.signature(StickerReach).parameters if name != "random")
 
 
 def load(
@@ -90,5 +88,7 @@ def load(
         raise KeyError(f"unknown task {name!r}; registered tasks: {sorted(SUITE)}")
     unknown = sorted(set(options) - set(_OPTIONS))
     if unknown:
-        raise TypeError(f"unknown option(s) {unknown} for task {name!r}; options: {list(_OPTIONS)}")
+        raise TypeError(
+            f"unknown option(s) {unknown} for task {name!r}; options: {list(_OPTIONS)}"
+        )
     return SUITE[name](seed=seed, **options)

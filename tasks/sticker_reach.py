@@ -93,7 +93,8 @@ class StickerReach(base.Task):
         self.detach_sticker(physics)
         if self.attach_step == 0:
             self.attach_sticker(physics)
-        super().initialize_episode(physics)
+        # No delegation to base.Task.initialize_episode: it only recolours geoms by reward, by
+        # calling after_step, which here would advance time.
 
     def before_step(self, action: np.ndarray, physics: InfantPhysics) -> None:
         """Moves the controlled joints by ``step_size * clip(action, -1, 1)``, clipped to their
@@ -110,7 +111,9 @@ class StickerReach(base.Task):
         previous = physics.joint_positions()
         # np.minimum/np.maximum rather than np.clip: the same result at a third of the cost.
         step = joints.step_sizes * np.minimum(np.maximum(action, -1.0), 1.0)
-        physics.set_joint_positions(np.minimum(np.maximum(previous + step, joints.low), joints.high))
+        physics.set_joint_positions(
+            np.minimum(np.maximum(previous + step, joints.low), joints.high)
+        )
         self._action_discarded = not self.pose_is_valid(physics)
         if self._action_discarded:
             physics.set_joint_positions(previous)

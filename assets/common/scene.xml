@@ -36,8 +36,8 @@
     <geom name="floor" type="plane" pos="0 0.05 -0.012" size="0.3 0.3 0.01" material="floor"/>
     <light name="top" pos="0 0.05 0.6" dir="0 0 -1" castshadow="false"/>
     <!-- Looking straight down: image right = +x (the left forearm's length), image up = +y. -->
-    <camera name="top" pos="0.005 0.055 0.40" xyaxes="1 0 0 0 1 0" fovy="45"/>
+    <camera name="top" pos="0.02 0.06 0.40" xyaxes="1 0 0 0 1 0" fovy="40"/>
     <!-- From in front of and above the chest, so that the hand's height is visible. -->
-    <camera name="oblique" pos="0.005 -0.17 0.27" xyaxes="1 0 0 0 0.30 0.25" fovy="45"/>
+    <camera name="oblique" pos="0.02 -0.14 0.25" xyaxes="1 0 0 0 0.25 0.21" fovy="42"/>
   </worldbody>
 </mujoco>

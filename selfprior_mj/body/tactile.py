@@ -100,7 +100,9 @@ class TactileGrid:
                 f"{len(shape)} and {len(touch_range)}"
             )
         if int(site.type[0]) != int(mujoco.mjtGeom.mjGEOM_BOX):
-            raise ValueError(f"site {GRID_SITE!r} must be a box (its x/y half-sizes span the grid)")
+            raise ValueError(
+                f"site {GRID_SITE!r} must be a box (its x/y half-sizes span the grid)"
+            )
         half = site.size
         return cls(
             shape=(int(shape[0]), int(shape[1])),
@@ -140,10 +142,12 @@ class TactileGrid:
         if intensity <= 0.0:
             return
         p_u, p_v = self._pitch
-        i0 = max(0, math.ceil((u - radius) / p_u - 0.5))
-        i1 = min(self.shape[0], math.floor((u + radius) / p_u - 0.5) + 1)
-        j0 = max(0, math.ceil((v - radius) / p_v - 0.5))
-        j1 = min(self.shape[1], math.floor((v + radius) / p_v - 0.5) + 1)
+        # Bounding box of candidate taxels, one wider than needed so that rounding at the rim
+        # never drops a taxel; the distance test below decides.
+        i0 = max(0, math.floor((u - radius) / p_u - 0.5))
+        i1 = min(self.shape[0], math.ceil((u + radius) / p_u - 0.5) + 1)
+        j0 = max(0, math.floor((v - radius) / p_v - 0.5))
+        j1 = min(self.shape[1], math.ceil((v + radius) / p_v - 0.5) + 1)
         if i0 >= i1 or j0 >= j1:
             return
         du = self._centres_u[i0:i1] - u

@@ -106,6 +106,7 @@ def probe(backend: str, timeout: float = 120.0) -> ProbeResult:
         done = subprocess.run(
             [sys.executable, "-c", _PROBE],
             env=env,
+            check=False,
             capture_output=True,
             text=True,
             timeout=timeout,

@@ -1,0 +1,184 @@
+r"""Video frames: a camera view of the body beside the tactile panel, as in Fig. 8a.
+
+The tactile panel draws the 80 x 30 taxel image in grey (black = no touch, white = full touch) on
+a mid-grey surround that covers the hand's whole workspace (the grid plus the workspace margin),
+with the hand as a red circle and an attached sticker as a blue circle, both at their true radii.
+The grid's ``u`` axis runs to the right and ``v`` upwards, which matches the ``top`` camera
+(image right = world +x = along the forearm, image up = world +y = away from the torso).
+
+Render settings are chosen for software GL on a CPU machine: shadows off (they carry no
+information in these views) and offscreen multisampling at 4 samples by default; see
+``benchmarks/render_speed.py`` for what each costs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Self
+
+import mujoco
+import numpy as np
+from PIL import Image, ImageDraw, ImageFont
+
+from selfprior_mj.body import InfantPhysics
+from selfprior_mj.render import backend
+
+__all__ = ["FrameRenderer", "TactilePanel"]
+
+_BACKGROUND = (24, 24, 28)
+_SURROUND = (110, 110, 110)
+_HAND = (230, 40, 30)
+_STICKER = (40, 110, 255)
+_TEXT = (235, 235, 235)
+
+
+def _even16(n: int) -> int:
+    """Rounds up to a multiple of 16 (H.264 macro blocks: no resizing, no warning)."""
+    return -(-n // 16) * 16
+
+
+@dataclass(frozen=True)
+class TactilePanel:
+    """Draws one tactile frame with hand and sticker markers.
+
+    Arguments:
+        grid_size: Sensor surface ``(along, across)`` in metres.
+        margin: Surround drawn on every side of the grid (m): the workspace margin.
+        pixels_per_mm: Scale of the panel.
+    """
+
+    grid_size: tuple[float, float]
+    margin: float = 0.015
+    pixels_per_mm: float = 3.0
+
+    @property
+    def size(self) -> tuple[int, int]:
+        """Panel ``(width, height)`` in pixels."""
+        scale = 1e3 * self.pixels_per_mm
+        return (
+            round((self.grid_size[0] + 2 * self.margin) * scale),
+            round((self.grid_size[1] + 2 * self.margin) * scale),
+        )
+
+    def _to_pixels(self, u: float, v: float) -> tuple[float, float]:
+        scale = 1e3 * self.pixels_per_mm
+        height = self.size[1]
+        return (u + self.margin) * scale, height - (v + self.margin) * scale
+
+    def draw(
+        self,
+        tactile: np.ndarray,
+        hand: np.ndarray,
+        hand_radius: float,
+        sticker: np.ndarray | None,
+        sticker_radius: float,
+    ) -> Image.Image:
+        """The panel as an RGB image. ``hand`` is ``(u, v, w)``, ``sticker`` ``(u, v)`` or None."""
+        width, height = self.size
+        panel = Image.new("RGB", (width, height), _SURROUND)
+        # Taxel image: rows are u (along), columns v (across); show u right and v up.
+        grey = (np.clip(tactile, 0.0, 1.0) * 255).astype(np.uint8).T[::-1]
+        x0, y1 = self._to_pixels(0.0, 0.0)
+        x1, y0 = self._to_pixels(*self.grid_size)
+        image = Image.fromarray(grey, mode="L").resize(
+            (round(x1 - x0), round(y1 - y0)), Image.Resampling.NEAREST
+        )
+        panel.paste(image.convert("RGB"), (round(x0), round(y0)))
+        draw = ImageDraw.Draw(panel)
+        scale = 1e3 * self.pixels_per_mm
+        if sticker is not None:
+            self._circle(draw, sticker[0], sticker[1], sticker_radius * scale, _STICKER)
+        self._circle(draw, hand[0], hand[1], hand_radius * scale, _HAND)
+        return panel
+
+    def _circle(
+        self, draw: ImageDraw.ImageDraw, u: float, v: float, r: float, colour: tuple
+    ) -> None:
+        x, y = self._to_pixels(u, v)
+        draw.ellipse((x - r, y - r, x + r, y + r), outline=colour, width=2)
+
+
+class FrameRenderer:
+    """Renders episode frames: camera view | tactile panel, with a caption.
+
+    Arguments:
+        physics: The body to render (its model sets the scene).
+        camera: MJCF camera name (``top`` or ``oblique`` in the shipped bodies).
+        size: Camera image side in pixels.
+        margin: Workspace margin (m) drawn around the grid in the tactile panel.
+        multisamples: Offscreen anti-aliasing samples (0 turns it off: faster, jagged edges).
+
+    Example:
+        >>> from selfprior_mj import tasks
+        >>> env = tasks.load("sticker_reach", seed=0, attach_step=0)
+        >>> time_step = env.reset()
+        >>> with FrameRenderer(env.physics) as frames:
+        ...     image = frames.render(env.physics, time_step.observation["tactile"], True, "t=0")
+        >>> image.shape[2], image.dtype
+        (3, dtype('uint8'))
+    """
+
+    def __init__(
+        self,
+        physics: InfantPhysics,
+        camera: str = "top",
+        size: int = 320,
+        margin: float = 0.015,
+        multisamples: int = 4,
+    ) -> None:
+        model = physics.model.ptr
+        try:
+            model.camera(camera)
+        except KeyError:
+            names = [model.camera(i).name for i in range(model.ncam)]
+            raise ValueError(f"no camera {camera!r} in the body; cameras: {names}") from None
+        model.vis.quality.offsamples = int(multisamples)
+        model.vis.global_.offwidth = max(model.vis.global_.offwidth, size)
+        model.vis.global_.offheight = max(model.vis.global_.offheight, size)
+        self.camera = camera
+        self.size = int(size)
+        self._renderer = backend.renderer(model, self.size, self.size)
+        self._options = mujoco.MjvOption()
+        self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
+        self.panel = TactilePanel(physics.tactile_grid.size, margin=margin)
+        panel_w, panel_h = self.panel.size
+        self._gap = 16
+        self.width = _even16(self.size + self._gap + panel_w + self._gap)
+        self.height = _even16(max(self.size, panel_h + 40))
+        self._font = ImageFont.load_default(size=14)
+
+    def render(
+        self, physics: InfantPhysics, tactile: np.ndarray, sticker_on: bool, caption: str = ""
+    ) -> np.ndarray:
+        """One RGB frame ``(height, width, 3)`` uint8 for the current pose."""
+        self._renderer.update_scene(
+            physics.data.ptr, camera=self.camera, scene_option=self._options
+        )
+        view = self._renderer.render()
+        frame = Image.new("RGB", (self.width, self.height), _BACKGROUND)
+        frame.paste(Image.fromarray(view), (0, (self.height - self.size) // 2))
+        panel = self.panel.draw(
+            tactile,
+            physics.hand_position(),
+            physics.hand_radius,
+            physics.sticker_position() if sticker_on else None,
+            physics.sticker_radius,
+        )
+        x = self.size + self._gap
+        y = (self.height - panel.size[1]) // 2
+        frame.paste(panel, (x, y))
+        if caption:
+            ImageDraw.Draw(frame).text(
+                (x, y + panel.size[1] + 8), caption, fill=_TEXT, font=self._font
+            )
+        return np.asarray(frame)
+
+    def close(self) -> None:
+        """Frees the GL context."""
+        self._renderer.close()
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

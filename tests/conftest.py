@@ -1,0 +1,51 @@
+"""Shared fixtures and helpers: the paper's body, and inverse kinematics to place its hand."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import selfprior_mj  # noqa: F401  (chooses the GL backend before mujoco is imported)
+from selfprior_mj import tasks
+from selfprior_mj.body import InfantPhysics
+
+
+@pytest.fixture
+def physics() -> InfantPhysics:
+    """The paper's body (infant.xml), freshly loaded."""
+    return tasks.make_physics("infant.xml")
+
+
+def arm_lengths(physics: InfantPhysics) -> tuple[float, float]:
+    """Right upper arm and forearm lengths (m), read from the model's body offsets."""
+    model = physics.model.ptr
+    return (
+        float(np.linalg.norm(model.body("right_forearm").pos)),
+        float(np.linalg.norm(model.body("right_hand").pos)),
+    )
+
+
+def inverse_kinematics(physics: InfantPhysics, u: float, v: float) -> tuple[float, float]:
+    """Shoulder and elbow angles (rad) that put the hand centre over grid point ``(u, v)``.
+
+    Two-link planar IK in the paper's convention (angles from the shoulder line, elbow relative
+    to the upper arm, both counter-clockwise on the right arm), elbow-positive branch.
+    """
+    upper, fore = arm_lengths(physics)
+    shoulder = physics.model.ptr.body("right_upper_arm").pos[:2]
+    target = physics.from_grid(np.array([u, v, 0.0]))[:2] - shoulder
+    r2 = float(target @ target)
+    cos_elbow = (r2 - upper**2 - fore**2) / (2 * upper * fore)
+    elbow = math.acos(max(-1.0, min(1.0, cos_elbow)))
+    shoulder_angle = math.atan2(target[1], target[0]) - math.atan2(
+        fore * math.sin(elbow), upper + fore * math.cos(elbow)
+    )
+    return shoulder_angle, elbow
+
+
+def place_hand(physics: InfantPhysics, u: float, v: float, height: float) -> None:
+    """Puts the hand over grid point ``(u, v)`` at ``height`` (m) above the skin."""
+    shoulder, elbow = inverse_kinematics(physics, u, v)
+    physics.set_joint_positions(np.array([shoulder, elbow, height]))

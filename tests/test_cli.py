@@ -1,0 +1,43 @@
+"""The command line: `selfprior-mj doctor`, `selfprior-mj video` and the main job `train.py`."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import imageio.v3 as iio
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _run(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, *args], check=False, capture_output=True, text=True, cwd=ROOT
+    )
+
+
+def test_doctor_reports_versions_and_working_backends() -> None:
+    done = _run("-m", "selfprior_mj", "doctor")
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "mujoco" in done.stdout and "MUJOCO_GL" in done.stdout
+    assert "offscreen rendering works with:" in done.stdout
+
+
+def test_main_job_renders_a_babbling_episode_with_a_sticker(tmp_path) -> None:
+    out = tmp_path / "random.mp4"
+    done = _run(
+        "train.py", "--steps", "40", "--attach-step", "10", "--size", "96", "--out", str(out)
+    )
+    assert done.returncode == 0, done.stderr
+    assert "sticker on at t=10" in done.stdout and str(out) in done.stdout
+    assert len(iio.imread(out, index=None)) == 41
+
+
+def test_bad_options_exit_2_with_a_message_and_write_nothing(tmp_path) -> None:
+    out = tmp_path / "x.mp4"
+    done = _run("-m", "selfprior_mj", "video", "--task", "nope", "--out", str(out))
+    assert done.returncode == 2 and "unknown task 'nope'" in done.stderr
+    done = _run("train.py", "--attach-step", "-4", "--out", str(out))
+    assert done.returncode == 2 and "attach_step" in done.stderr
+    assert not out.exists()
