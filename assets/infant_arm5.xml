@@ -27,7 +27,7 @@
         <body name="right_palm" pos="0.055 0 0">
           <joint name="right_wrist" type="hinge" axis="0 0 1"
                  range="-0.7853981633974483 0.7853981633974483"/>
-          <geom name="right_palm" class="limb" fromto="0 0 0 0.025 0 0" size="0.005"/>
+          <geom name="right_palm" class="limb" fromto="0 0 0 0.025 0 0" size="0.0035"/>
           <geom name="right_hand" type="sphere" pos="0.025 0 0" size="0.006" material="hand"/>
         </body>
       </body>

@@ -28,7 +28,7 @@
     <geom contype="0" conaffinity="0" material="body"/>
     <site group="3"/>
     <default class="limb">
-      <geom type="capsule" size="0.006"/>
+      <geom type="capsule" size="0.004"/>
     </default>
   </default>
 

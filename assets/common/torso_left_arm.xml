@@ -14,7 +14,7 @@
        wrist at (45.0, 60.6) mm. -->
 <mujoco>
   <body name="torso">
-    <geom name="torso" class="limb" fromto="-0.07 0 0 0.07 0 0" size="0.009"/>
+    <geom name="torso" class="limb" fromto="-0.07 0 0 0.07 0 0" size="0.007"/>
     <body name="left_upper_arm" pos="-0.07 0 0" euler="0 0 1.0471975511965976">
       <geom name="left_upper_arm" class="limb" fromto="0 0 0 0.07 0 0"/>
       <body name="left_forearm" pos="0.07 0 0" euler="0 0 -1.0471975511965976">
