@@ -21,6 +21,7 @@ lint: setup
 bench: setup
 	$(PY) benchmarks/env_speed.py
 	$(PY) benchmarks/render_speed.py
+	$(PY) benchmarks/discrete_speed.py
 
 doctor: setup
 	$(PY) -m selfprior_mj doctor
