@@ -1,31 +1,163 @@
-"""The main job of selfprior-mj.
+"""The main job of selfprior-mj: train the deep active-inference agent headless, evaluate it,
+and render a reaching video.
 
-Until the agent exists (issue 4), the main job renders a random-policy (motor babbling) episode
-of the paper's body with a sticker attached at step 100, to ``videos/random_policy.mp4``. Later
-issues replace it with headless training, evaluation and a reaching video.
+    python train.py                                  # the cpu preset, from scratch
+    python train.py --preset paper --set training.device=cuda
+    python train.py --set training.episodes=120 --set efe.information_gain=0.1
+    python train.py --resume runs/cpu-seed0          # carry on after Ctrl-C or a kill
 
-    python train.py [--task sticker_reach] [--seed 0] [--steps 1000] [--out videos/...]
+A run goes to ``runs/<preset>-seed<seed>`` unless ``--run-dir`` says otherwise. It holds the
+resolved config, seed, versions and git commit, TensorBoard logs (``tensorboard --logdir runs``),
+checkpoints, periodic evaluations and, at the end, ``eval.json``: reach and removal rates on 16
+evaluation seeds (sticker at step 100, 500-step episodes) for the trained agent, the untrained
+agent and a random policy. The reaching video goes to ``videos/``.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
+import time
+from pathlib import Path
 
-from selfprior_mj import cli
+import numpy as np
+import torch
+
+from selfprior_mj import config as configs
+from selfprior_mj.evaluation.evaluate import agent_policy, evaluate_policy, random_policy
+from selfprior_mj.training import NonFiniteLoss, load_checkpoint, train
+
+EVAL_SEEDS = range(16)
 
 
-def main() -> int:
+def _periodic_eval(agent, config, done) -> dict:
+    result = evaluate_policy(
+        agent_policy(agent), config.training.task, range(config.training.eval_episodes)
+    )
+    return {
+        "episodes_done": done["episodes"],
+        "updates": done["updates"],
+        "hours": done["seconds"] / 3600,
+        **{k: v for k, v in result.items() if k != "episodes"},
+    }
+
+
+def _summary(name: str, result: dict) -> str:
+    return (
+        f"  {name:<10} reach {100 * result['reach_rate']:5.1f}%   removal "
+        f"{100 * result['removal_rate']:5.1f}%   hand over the grid "
+        f"{100 * result['on_grid']:4.1f}% of steps"
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    cli.add_video_arguments(parser)
-    args = parser.parse_args()
-    args.command = "video"
+    parser.add_argument("--preset", default="cpu", choices=sorted(configs.PRESETS))
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--run-dir", type=Path, help="default: runs/<preset>-seed<seed>")
+    parser.add_argument("--resume", type=Path, metavar="RUN_DIR", help="continue a run")
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="SECTION.FIELD=VALUE",
+        help="override a config value (repeatable)",
+    )
+    parser.add_argument("--no-video", action="store_true", help="skip the reaching video")
+    parser.add_argument("--eval-seeds", type=int, default=len(EVAL_SEEDS))
+    args = parser.parse_args(argv)
+
     try:
-        return cli.video(args)
-    except (cli.backend.RenderingUnavailable, ValueError, KeyError, TypeError) as err:
+        if args.resume:
+            run_dir = args.resume
+            config, _, _ = load_checkpoint(run_dir)
+            if args.set:
+                raise ValueError("--set cannot change a run being resumed (its config is fixed)")
+        else:
+            config = configs.apply_overrides(configs.preset(args.preset), args.set)
+            run_dir = args.run_dir or Path("runs") / f"{config.preset}-seed{args.seed}"
+    except (ValueError, FileNotFoundError) as err:
         print(f"train.py: error: {err}", file=sys.stderr)
         return 2
 
+    seeds = range(args.eval_seeds)
+    if not args.resume:
+        from selfprior_mj import tasks
+        from selfprior_mj.training.agent import SelfPriorAgent
+
+        torch.manual_seed(args.seed)
+        env = tasks.load(config.training.task)
+        untrained = SelfPriorAgent(config, env.observation_spec(), env.action_spec())
+        print(f"run directory: {run_dir}  (preset {config.preset}, seed {args.seed})")
+        try:
+            run_dir.mkdir(parents=True, exist_ok=False)
+        except FileExistsError:
+            print(
+                f"train.py: error: {run_dir} exists; pass --resume {run_dir} or --run-dir",
+                file=sys.stderr,
+            )
+            return 2
+        print("evaluating the untrained agent and a random policy ...")
+        baseline = {
+            "untrained": evaluate_policy(agent_policy(untrained), config.training.task, seeds),
+            "random": evaluate_policy(random_policy, config.training.task, seeds),
+        }
+        (run_dir / "eval_baselines.json").write_text(json.dumps(baseline, indent=2) + "\n")
+    start = time.perf_counter()
+    try:
+        train(
+            config, run_dir, seed=args.seed, resume=bool(args.resume), evaluate_fn=_periodic_eval
+        )
+    except KeyboardInterrupt:
+        print(f"\ninterrupted; continue with: python train.py --resume {run_dir}", file=sys.stderr)
+        return 130
+    except NonFiniteLoss as err:
+        print(f"train.py: stopped: {err}", file=sys.stderr)
+        return 1
+    wall = time.perf_counter() - start
+
+    _, agent, checkpoint = load_checkpoint(run_dir)
+    baseline = json.loads((run_dir / "eval_baselines.json").read_text())
+    trained = evaluate_policy(agent_policy(agent), config.training.task, seeds)
+    report = {
+        "trained": trained,
+        **baseline,
+        "training_hours": checkpoint["progress"]["seconds"] / 3600,
+        "updates": checkpoint["progress"]["updates"],
+        "episodes": checkpoint["progress"]["episodes"],
+    }
+    (run_dir / "eval.json").write_text(json.dumps(report, indent=2) + "\n")
+    print(
+        f"\ntrained {report['episodes']} episodes, {report['updates']} updates, "
+        f"{report['training_hours'] * 60:.1f} min of training (this call {wall / 60:.1f} min)"
+    )
+    print(
+        f"evaluation on {len(seeds)} seeds (sticker at step 100, reach/removal within 400 steps):"
+    )
+    for name in ("trained", "untrained", "random"):
+        print(_summary(name, report[name]))
+    print(f"wrote {run_dir / 'eval.json'}")
+
+    if not args.no_video:
+        from selfprior_mj import tasks
+        from selfprior_mj.evaluation.evaluate import EVAL_SEED_BASE, Agent
+        from selfprior_mj.render.video import record_episode
+
+        reached = [r["seed"] for r in trained["episodes"] if r["removed_at"] is not None]
+        seed = reached[0] if reached else 0
+        env = tasks.load(
+            config.training.task, seed=EVAL_SEED_BASE + seed, attach_step=100, episode_length=500
+        )
+        path = Path("videos") / f"reaching_{run_dir.name}.mp4"
+        summary = record_episode(env, Agent(agent).act, path, progress=False)
+        print(
+            f"wrote {path} (eval seed {seed}: sticker on at t={summary['sticker_attached_at']}, "
+            f"removed at t={summary['sticker_removed_at']})"
+        )
+    return 0
+
 
 if __name__ == "__main__":
+    np.set_printoptions(precision=3)
     sys.exit(main())

@@ -1,0 +1,85 @@
+r"""Actor and utility networks and the lambda-return of Appendix A.3.
+
+.. math::
+    G^\lambda_t = \mathcal G(s_{t+1}) + \gamma \big((1 - \lambda)\, g(s_{t+1}) +
+    \lambda G^\lambda_{t+1}\big), \qquad G^\lambda_H = g(s_H)
+
+with costs :math:`\mathcal G` of the states the actions lead to (the paper writes
+:math:`\mathcal G(s_t)` for the state reached at step t; here the index of the *action*). The actor
+minimises :math:`G^\lambda` by the score function (REINFORCE with the utility as baseline, no
+gradient through the world model or the self-prior); the utility regresses it.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor, nn
+from torch.distributions import Independent, Normal, TransformedDistribution
+from torch.distributions.transforms import TanhTransform
+
+__all__ = ["Actor", "Utility", "lambda_returns"]
+
+
+def _mlp(inputs: int, hidden: int, layers: int, outputs: int) -> nn.Sequential:
+    modules: list[nn.Module] = []
+    size = inputs
+    for _ in range(layers):
+        modules += [nn.Linear(size, hidden), nn.ELU()]
+        size = hidden
+    modules.append(nn.Linear(size, outputs))
+    return nn.Sequential(*modules)
+
+
+def lambda_returns(costs: Tensor, values: Tensor, discount: float, lambda_: float) -> Tensor:
+    """:math:`G^\\lambda_t` for ``t = 0 .. H-1``.
+
+    Arguments:
+        costs: ``(H, ...)``, the EFE of the state each action leads to, :math:`\\mathcal G(s_{t+1})`.
+        values: ``(H + 1, ...)``, :math:`g(s_0) .. g(s_H)`.
+
+    Example:
+        >>> lambda_returns(torch.tensor([1.0, 1.0]), torch.tensor([0.0, 0.0, 10.0]), 0.5, 1.0)
+        tensor([4., 6.])
+    """
+    if values.shape[0] != costs.shape[0] + 1:
+        raise ValueError(f"values need one more step than costs: {values.shape} vs {costs.shape}")
+    returns = []
+    next_return = values[-1]
+    for t in reversed(range(costs.shape[0])):
+        next_return = costs[t] + discount * ((1 - lambda_) * values[t + 1] + lambda_ * next_return)
+        returns.append(next_return)
+    return torch.stack(returns[::-1])
+
+
+class Actor(nn.Module):
+    """:math:`q_\\theta(a|s)`: a tanh-squashed diagonal Gaussian in [-1, 1]^n."""
+
+    def __init__(
+        self, inputs: int, n_actions: int, hidden: int, layers: int, min_std: float = 0.05
+    ) -> None:
+        super().__init__()
+        self.net = _mlp(inputs, hidden, layers, 2 * n_actions)
+        self.min_std = min_std
+
+    def distribution(self, features: Tensor) -> TransformedDistribution:
+        mean, raw = self.net(features).chunk(2, -1)
+        std = nn.functional.softplus(raw) + self.min_std
+        base = Independent(Normal(torch.tanh(mean) * 2.0, std), 1)
+        return TransformedDistribution(base, [TanhTransform(cache_size=1)])
+
+    def forward(self, features: Tensor, deterministic: bool = False) -> Tensor:
+        distribution = self.distribution(features)
+        if deterministic:
+            return torch.tanh(distribution.base_dist.mean)
+        return distribution.sample()
+
+
+class Utility(nn.Module):
+    """:math:`g_\\psi(s)`: expected future EFE (a cost)."""
+
+    def __init__(self, inputs: int, hidden: int, layers: int) -> None:
+        super().__init__()
+        self.net = _mlp(inputs, hidden, layers, 1)
+
+    def forward(self, features: Tensor) -> Tensor:
+        return self.net(features).squeeze(-1)

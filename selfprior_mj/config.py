@@ -1,0 +1,371 @@
+r"""Configuration of the deep agent: one frozen dataclass per component, nested in :class:`Config`.
+
+Presets are functions returning a :class:`Config`:
+
+- :func:`paper`: the Appendix's hyperparameter table (Table 3) and §4.2's schedule, row by row.
+- :func:`cpu` (the default): designed to train on a 2-core CPU within the hour. Every change from
+  ``paper`` is listed in its docstring with the reason.
+- :func:`debug`: tiny and fast, for tests.
+- :func:`privileged`: pipeline validation only. A privileged reward (the negative hand-sticker
+  distance, read from the task's evaluation-only state) replaces the expected free energy; it
+  must learn to reach quickly, or the learning pipeline has a defect. Never a result.
+
+Command-line overrides use dotted paths: ``training.episodes=200``, ``efe.information_gain=0.1``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+__all__ = [
+    "PRESETS",
+    "ActorCriticConfig",
+    "Config",
+    "EFEConfig",
+    "EncoderConfig",
+    "RSSMConfig",
+    "SelfPriorConfig",
+    "TrainingConfig",
+    "apply_overrides",
+    "cpu",
+    "debug",
+    "paper",
+    "preset",
+    "privileged",
+]
+
+
+@dataclass(frozen=True)
+class EncoderConfig:
+    """Observation embedding (Table 3, "Observation Embedding")."""
+
+    channels: tuple[int, ...] = (4, 8, 16, 16)
+    """Tactile CNN output channels per layer."""
+    kernels: tuple[int, ...] = (4, 4, 4, 2)
+    """Tactile CNN kernel sizes (stride 2 everywhere); the decoder mirrors them."""
+    mlp_hidden: int = 32
+    """Proprioception MLP units per hidden layer."""
+    mlp_layers: int = 2
+    """Proprioception MLP hidden layers."""
+    embedding: int = 64
+    """Integrated embedding size: the two modalities' embeddings are summed."""
+
+
+@dataclass(frozen=True)
+class RSSMConfig:
+    """World model (Table 3, "World Model (RSSM)"), trained by Eq. 14."""
+
+    deterministic: int = 200
+    """GRU state size, dim(h_t)."""
+    stochastic: int = 30
+    """Gaussian stochastic state size, dim(s_t)."""
+    hidden: int = 200
+    """Units of the hidden layers."""
+    min_std: float = 0.1
+    """Lower bound of the stochastic state's standard deviation."""
+    free_nats: float = 3.0
+    """KL below this many nats per step is not penalised."""
+    kl_scale: float = 2.0
+    """beta, the weight of the KL term."""
+    lr: float = 1e-3
+    """AdamW learning rate."""
+
+
+@dataclass(frozen=True)
+class SelfPriorConfig:
+    """The self-prior: a zuko neural spline flow (Table 3, "Self-Prior"), trained by Eq. 15."""
+
+    transforms: int = 3
+    """Spline transforms."""
+    hidden: int = 64
+    """Units of each transform's hidden layers (two layers, ReLU)."""
+    lr: float = 1e-3
+    """AdamW learning rate."""
+    sticker_fraction: float = 0.05
+    """Weight of frames from sticker episodes in its training data (about 5%, §4.2)."""
+
+
+@dataclass(frozen=True)
+class EFEConfig:
+    """Expected free energy (Eq. 6): each term weighted; 0 turns a term off."""
+
+    self_prior: float = 1.0
+    """-log p_self(o): familiarity under the learned self-prior."""
+    extrinsic: float = 0.0
+    """-log p_pref(o) under a fixed preferred prior the user supplies."""
+    information_gain: float = 0.0
+    """-E[KL(q(s|o) || q(s))]: novelty (heterostatic)."""
+    action_entropy: float = 1e-4
+    """Entropy temperature of the policy (Table 3)."""
+    privileged_reward: bool = False
+    """Pipeline validation only: the cost is the true hand-sticker distance (mm/10)."""
+
+
+@dataclass(frozen=True)
+class ActorCriticConfig:
+    """Policy q(a|s) and utility g(s) (Table 3, "Policy & Value Networks"; Appendix A.3)."""
+
+    hidden: int = 200
+    layers: int = 3
+    lr: float = 1e-3
+    discount: float = 0.99
+    """gamma."""
+    lambda_: float = 0.95
+    """GAE lambda."""
+    horizon: int = 15
+    """Imagined horizon H."""
+    inputs: str = "stochastic"
+    """``stochastic`` (s_t, as in the paper's Appendix) or ``full`` ([h_t, s_t])."""
+    gradient: str = "dynamics"
+    """How the actor learns: ``dynamics`` (backpropagation through the imagined trajectory, the
+    world model and the self-prior, as Dreamer does for continuous actions) or ``reinforce``
+    (score function with the utility as baseline; no gradient through the models, cheaper)."""
+    start_states: int = 0
+    """Imagination start states per update drawn from the batch (0: all B x L)."""
+    target_update: float = 0.02
+    """Rate of the slow utility network used for bootstrapping."""
+
+
+@dataclass(frozen=True)
+class TrainingConfig:
+    """Data collection and schedule (Table 3, "Environment & Data Collection", "Training")."""
+
+    task: str = "sticker_reach"
+    episode_length: int = 1000
+    initial_episodes: int = 100
+    """Random episodes before training."""
+    episodes: int = 2000
+    """Episodes in all, including the initial ones."""
+    envs: int = 1
+    """Environments stepped together (episodes collected at once)."""
+    policy_fraction: float = 0.5
+    """Share of episodes driven by the policy (the rest babble)."""
+    sticker_fraction: float = 0.5
+    """Share of episodes with a sticker."""
+    sticker_attach: tuple[int, int] = (0, 0)
+    """Sticker episodes attach it at a step drawn uniformly from this range (inclusive)."""
+    babbling: str = "uniform"
+    """Motor babbling: ``uniform`` (white noise) or ``smooth`` (temporally correlated)."""
+    babbling_bias: tuple[float, ...] = ()
+    """Per-action-dimension shift of uniform babbling (empty: none); see ``babbling.py``."""
+    exploration_noise: float = 0.3
+    """Gaussian noise added to the policy's actions."""
+    replay_episodes: int = 450
+    updates_per_episode: int = 100
+    """Updates after each episode (per batch of ``envs`` episodes: ``updates_per_episode * envs``)."""
+    batch: int = 50
+    """B: trajectories per update."""
+    length: int = 50
+    """L: steps per trajectory."""
+    grad_clip: float = 100.0
+    checkpoint_every: int = 50
+    """Episodes between checkpoints."""
+    eval_every: int = 100
+    """Episodes between evaluations (0: never)."""
+    eval_episodes: int = 4
+    threads: int = 0
+    """torch threads (0: leave torch's default)."""
+    device: str = "cpu"
+
+
+@dataclass(frozen=True)
+class Config:
+    """Everything a run needs; saved as ``config.json`` in the run directory."""
+
+    encoder: EncoderConfig = field(default_factory=EncoderConfig)
+    rssm: RSSMConfig = field(default_factory=RSSMConfig)
+    self_prior: SelfPriorConfig = field(default_factory=SelfPriorConfig)
+    efe: EFEConfig = field(default_factory=EFEConfig)
+    actor_critic: ActorCriticConfig = field(default_factory=ActorCriticConfig)
+    training: TrainingConfig = field(default_factory=TrainingConfig)
+    preset: str = "paper"
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> Config:
+        sections = {}
+        for f in dataclasses.fields(cls):
+            if f.name == "preset":
+                continue
+            section_type = type(getattr(cls(), f.name))
+            section = {}
+            for key, value in values.get(f.name, {}).items():
+                default = getattr(section_type(), key)
+                section[key] = tuple(value) if isinstance(default, tuple) else value
+            sections[f.name] = section_type(**section)
+        return cls(**sections, preset=values.get("preset", "paper"))
+
+
+def paper() -> Config:
+    """The paper's Table 3 and §4.2 schedule: 2000 episodes of 1000 steps, 100 updates after each
+    episode on B = 50 trajectories of L = 50 steps, H = 15. About a week on a 2-core CPU."""
+    return Config(preset="paper")
+
+
+def cpu() -> Config:
+    """The CPU default: the paper's networks with a schedule and tricks that fit a 2-core CPU.
+
+    Changes from :func:`paper`, each with its reason:
+
+    - ``training.envs = 8``, ``episode_length = 250``, ``episodes = 480``, ``initial_episodes =
+      32``: 8 vectorised environments fill the replay faster at no cost (stepping is <1% of the
+      time); shorter episodes give more episode starts and sticker events per step.
+    - ``updates_per_episode = 5`` (40 per batch of 8), ``batch = 16``, ``length = 32``: an update at
+      the paper's B = 50, L = 50 costs ~10 s here; B x L = 512 frames costs ~0.3 s.
+    - ``actor_critic.start_states = 128``: imagination from a random quarter of the batch's
+      states; the self-prior costs ~0.14 ms per imagined state on this CPU (zuko's spline
+      softmax), so 128 x 15 imagined states are ~0.27 s of a ~0.6 s update.
+    - ``actor_critic.inputs = "full"``: the deterministic state carries what the agent has seen
+      (the sticker) across steps; the stochastic state alone forgets it in imagination.
+    - ``sticker_attach = (0, 100)``: the caregiver attaches the sticker at a random step, so the
+      world model sees stickers appear as well as persist.
+    - ``babbling_bias = (0, 0, -0.3)``: the babbling hand rests on the skin under its own weight
+      (mean height ~3 mm) instead of hovering (~11 mm): with unbiased white noise only 0.5% of
+      frames are full-pressure touches, so a hand pressing the skin, the one touch that looks the
+      same with or without a sticker under it, is barely familiar. The bias is the same wherever
+      the hand is; it never points at the sticker. (Smooth, correlated babbling was tried: it
+      pins the hand against the workspace boundary, on the grid only 11% of the time.)
+    """
+    base = paper()
+    return dataclasses.replace(
+        base,
+        preset="cpu",
+        actor_critic=dataclasses.replace(base.actor_critic, inputs="full", start_states=128),
+        training=dataclasses.replace(
+            base.training,
+            envs=8,
+            episode_length=250,
+            episodes=480,
+            initial_episodes=32,
+            updates_per_episode=5,
+            batch=16,
+            length=32,
+            sticker_attach=(0, 100),
+            babbling_bias=(0.0, 0.0, -0.3),
+            checkpoint_every=40,
+            eval_every=80,
+            threads=1,
+        ),
+    )
+
+
+def debug() -> Config:
+    """Tiny networks and schedule for tests: a run of a few updates in seconds."""
+    base = cpu()
+    return dataclasses.replace(
+        base,
+        preset="debug",
+        encoder=dataclasses.replace(base.encoder, mlp_hidden=16),
+        rssm=dataclasses.replace(base.rssm, deterministic=32, stochastic=8, hidden=32),
+        self_prior=dataclasses.replace(base.self_prior, transforms=1, hidden=16),
+        actor_critic=dataclasses.replace(
+            base.actor_critic, hidden=32, layers=2, horizon=5, start_states=32
+        ),
+        training=dataclasses.replace(
+            base.training,
+            envs=2,
+            episode_length=40,
+            episodes=6,
+            initial_episodes=2,
+            updates_per_episode=1,
+            batch=4,
+            length=8,
+            replay_episodes=20,
+            checkpoint_every=2,
+            eval_every=0,
+            eval_episodes=1,
+            sticker_attach=(0, 10),
+        ),
+    )
+
+
+def privileged() -> Config:
+    """Pipeline validation: the ``cpu`` preset with the privileged distance cost instead of EFE."""
+    base = cpu()
+    return dataclasses.replace(
+        base,
+        preset="privileged",
+        efe=dataclasses.replace(base.efe, self_prior=0.0, privileged_reward=True),
+        training=dataclasses.replace(base.training, sticker_fraction=1.0, episodes=240),
+    )
+
+
+PRESETS = {"paper": paper, "cpu": cpu, "debug": debug, "privileged": privileged}
+
+
+def preset(name: str) -> Config:
+    """A preset by name."""
+    if name not in PRESETS:
+        raise ValueError(f"unknown preset {name!r}; presets: {sorted(PRESETS)}")
+    return PRESETS[name]()
+
+
+def _parse(text: str, default: Any) -> Any:
+    if isinstance(default, bool):
+        if text.lower() in ("true", "1", "yes", "on"):
+            return True
+        if text.lower() in ("false", "0", "no", "off"):
+            return False
+        raise ValueError(f"expected true or false, got {text!r}")
+    if isinstance(default, int):
+        return int(text)
+    if isinstance(default, float):
+        return float(text)
+    if isinstance(default, tuple):
+        items = [item for item in text.replace("(", "").replace(")", "").split(",") if item]
+        kind = type(default[0]) if default else str
+        return tuple(kind(item.strip()) for item in items)
+    return text
+
+
+def apply_overrides(config: Config, overrides: list[str]) -> Config:
+    """Applies ``section.field=value`` overrides; raises ``ValueError`` naming what is valid."""
+    for override in overrides:
+        if "=" not in override:
+            raise ValueError(f"override {override!r} must look like section.field=value")
+        path, text = override.split("=", 1)
+        if "." not in path:
+            raise ValueError(
+                f"override {override!r} must name a section, e.g. training.episodes=10"
+            )
+        section_name, key = path.split(".", 1)
+        sections = [f.name for f in dataclasses.fields(config) if f.name != "preset"]
+        if section_name not in sections:
+            raise ValueError(f"unknown section {section_name!r}; sections: {sections}")
+        section = getattr(config, section_name)
+        keys = [f.name for f in dataclasses.fields(section)]
+        if key not in keys:
+            raise ValueError(f"unknown field {section_name}.{key}; fields: {keys}")
+        try:
+            value = _parse(text, getattr(section, key))
+        except ValueError as err:
+            raise ValueError(f"bad value for {path}: {err}") from None
+        config = dataclasses.replace(
+            config, **{section_name: dataclasses.replace(section, **{key: value})}
+        )
+    validate(config)
+    return config
+
+
+def validate(config: Config) -> None:
+    """Raises ``ValueError`` for values no run can use."""
+    t, ac = config.training, config.actor_critic
+    checks = [
+        (t.episode_length >= t.length, "training.length must not exceed training.episode_length"),
+        (t.episodes >= t.initial_episodes >= 1, "need episodes >= initial_episodes >= 1"),
+        (0 <= t.policy_fraction <= 1, "training.policy_fraction must lie in [0, 1]"),
+        (0 <= t.sticker_fraction <= 1, "training.sticker_fraction must lie in [0, 1]"),
+        (t.babbling in ("uniform", "smooth"), "training.babbling must be uniform or smooth"),
+        (t.envs >= 1 and t.batch >= 1 and t.length >= 2, "envs, batch >= 1 and length >= 2"),
+        (ac.inputs in ("stochastic", "full"), "actor_critic.inputs must be stochastic or full"),
+        (ac.gradient in ("dynamics", "reinforce"), "actor_critic.gradient: dynamics or reinforce"),
+        (0 < ac.discount <= 1 and 0 <= ac.lambda_ <= 1, "discount in (0, 1], lambda_ in [0, 1]"),
+        (0 <= config.self_prior.sticker_fraction <= 1, "self_prior.sticker_fraction in [0, 1]"),
+    ]
+    for ok, message in checks:
+        if not ok:
+            raise ValueError(message)

@@ -1,0 +1,125 @@
+r"""The observation embedding of Appendix A.2.1 (Table 3, "Observation Embedding").
+
+The tactile matrix (80 x 30) goes through a CNN (channels 4, 8, 16, 16; kernels 4, 4, 4, 2;
+stride 2; ELU), which ends at 16 x 4 x 1 = 64 features; proprioception through an MLP (2 hidden
+layers of 32, ELU) to 64 features. The two are summed element-wise into the 64-d embedding
+:math:`o_t`. Decoders invert each: a ConvTranspose2d stack mirroring the CNN (kernels 2, 4, 4, 4)
+and an MLP.
+
+Proprioception enters the networks normalised to [-1, 1] by the joint ranges
+(:func:`normalise_proprioception`): radians and metres differ by two orders of magnitude. This is
+the one place the conversion is made.
+
+Note:
+    Table 3 lists decoder channels 16, 8, 4, 3; the last layer here has 1 channel (one tactile
+    image). The mirrored stack yields 78 x 30, padded to 80 x 30 by repeating the end rows.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import torch
+from torch import Tensor, nn
+
+from selfprior_mj.config import EncoderConfig
+
+__all__ = ["Decoder", "Encoder", "normalise_proprioception"]
+
+
+def normalise_proprioception(q: Tensor, low: Tensor, high: Tensor) -> Tensor:
+    """Joint positions (rad, m) -> [-1, 1] by the joint ranges."""
+    return 2.0 * (q - low) / (high - low) - 1.0
+
+
+def _mlp(sizes: list[int], activation: type[nn.Module] = nn.ELU) -> nn.Sequential:
+    layers: list[nn.Module] = []
+    for i, (a, b) in enumerate(itertools.pairwise(sizes)):
+        layers.append(nn.Linear(a, b))
+        if i < len(sizes) - 2:
+            layers.append(activation())
+    return nn.Sequential(*layers)
+
+
+class Encoder(nn.Module):
+    """Observation -> 64-d embedding (tactile CNN + proprioception MLP, summed).
+
+    Arguments:
+        config: Layer sizes.
+        tactile_shape: Taxels ``(along, across)``.
+        n_joints: Size of proprioception.
+
+    Example:
+        >>> encoder = Encoder(EncoderConfig(), (80, 30), 3)
+        >>> encoder(torch.zeros(5, 80, 30), torch.zeros(5, 3)).shape
+        torch.Size([5, 64])
+    """
+
+    def __init__(
+        self, config: EncoderConfig, tactile_shape: tuple[int, int], n_joints: int
+    ) -> None:
+        super().__init__()
+        layers: list[nn.Module] = []
+        channels = (1, *config.channels)
+        for c_in, c_out, k in zip(channels[:-1], channels[1:], config.kernels, strict=True):
+            layers += [nn.Conv2d(c_in, c_out, k, stride=2), nn.ELU()]
+        self.tactile = nn.Sequential(*layers, nn.Flatten())
+        with torch.no_grad():
+            flat = self.tactile(torch.zeros(1, 1, *tactile_shape)).shape[1]
+        self.tactile_out = (
+            nn.Identity() if flat == config.embedding else nn.Linear(flat, config.embedding)
+        )
+        self.proprioception = _mlp(
+            [n_joints] + [config.mlp_hidden] * config.mlp_layers + [config.embedding]
+        )
+        self.size = config.embedding
+
+    def forward(self, tactile: Tensor, proprioception: Tensor) -> Tensor:
+        """``tactile (..., U, V)`` in [0, 1], normalised ``proprioception (..., n)`` -> ``(..., E)``."""
+        batch = tactile.shape[:-2]
+        image = tactile.reshape(-1, 1, *tactile.shape[-2:])
+        touch = self.tactile_out(self.tactile(image)).reshape(*batch, self.size)
+        return touch + self.proprioception(proprioception)
+
+
+class Decoder(nn.Module):
+    """Embedding -> tactile image (logits-free mean in [0, 1] via sigmoid) and proprioception."""
+
+    def __init__(
+        self, config: EncoderConfig, tactile_shape: tuple[int, int], n_joints: int
+    ) -> None:
+        super().__init__()
+        self.tactile_shape = tactile_shape
+        # Mirror of the encoder: channels reversed, kernels reversed, stride 2.
+        self.seed_shape = (config.channels[-1], 4, 1)
+        seed = config.channels[-1] * 4 * 1
+        self.tactile_in = nn.Linear(config.embedding, seed)
+        layers: list[nn.Module] = []
+        channels = (*reversed(config.channels), 1)
+        kernels = tuple(reversed(config.kernels))
+        for i, (c_in, c_out, k) in enumerate(
+            zip(channels[:-1], channels[1:], kernels, strict=True)
+        ):
+            layers.append(nn.ConvTranspose2d(c_in, c_out, k, stride=2))
+            if i < len(kernels) - 1:
+                layers.append(nn.ELU())
+        self.tactile = nn.Sequential(*layers)
+        self.proprioception = _mlp(
+            [config.embedding] + [config.mlp_hidden] * config.mlp_layers + [n_joints]
+        )
+
+    def forward(self, embedding: Tensor) -> tuple[Tensor, Tensor]:
+        """``(..., E)`` -> tactile logits ``(..., U, V)`` and proprioception ``(..., n)``."""
+        batch = embedding.shape[:-1]
+        x = self.tactile_in(embedding).reshape(-1, *self.seed_shape)
+        image = self.tactile(x)[:, 0]
+        along, across = self.tactile_shape
+        pad_u, pad_v = along - image.shape[-2], across - image.shape[-1]
+        if pad_u or pad_v:
+            image = nn.functional.pad(
+                image[:, None],
+                (pad_v // 2, pad_v - pad_v // 2, pad_u // 2, pad_u - pad_u // 2),
+                mode="replicate",
+            )[:, 0]
+        image = image[..., :along, :across]
+        return image.reshape(*batch, along, across), self.proprioception(embedding)

@@ -1,0 +1,290 @@
+r"""Headless training: collect episodes, update, log, evaluate, checkpoint, resume.
+
+A run directory holds ``config.json`` (the resolved config), ``run.json`` (seed, versions, git
+commit, command), ``episodes/`` (every collected episode, written once), ``checkpoint.pt``
+(written atomically every ``checkpoint_every`` episodes and at the end), ``tb/`` (TensorBoard)
+and ``eval.jsonl`` (periodic evaluations). ``train(..., resume=True)`` reloads the checkpoint and
+the episodes it had seen and carries on.
+
+Schedule (§4.2): ``initial_episodes`` babbling episodes, then each episode is driven by the policy
+with probability ``policy_fraction`` (with exploration noise) or babbles, and has a sticker with
+probability ``sticker_fraction``; after each batch of ``envs`` episodes come
+``updates_per_episode * envs`` updates.
+
+Evaluation-only quantities (where the hand is, the hand-sticker distance, removal) are logged
+for the experimenter under ``diagnostics/`` and never reach the agent, except in the privileged
+pipeline-validation preset.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from selfprior_mj import tasks
+from selfprior_mj.babbling import UniformBabbling
+from selfprior_mj.config import Config, validate
+from selfprior_mj.provenance import run_record
+from selfprior_mj.training.agent import NonFiniteLoss, SelfPriorAgent
+from selfprior_mj.training.replay import Episode, Replay
+
+__all__ = ["collect", "load_checkpoint", "train"]
+
+CHECKPOINT = "checkpoint.pt"
+
+
+@dataclass
+class EpisodePlan:
+    policy: str  # "random" or "agent"
+    attach_step: int | None
+
+
+def _plan(config: Config, episodes_done: int, rng: np.random.Generator) -> EpisodePlan:
+    t = config.training
+    random_phase = episodes_done < t.initial_episodes
+    policy = "random" if random_phase or rng.random() >= t.policy_fraction else "agent"
+    attach = None
+    if rng.random() < t.sticker_fraction:
+        low, high = t.sticker_attach
+        attach = int(rng.integers(low, high + 1))
+    return EpisodePlan(policy, attach)
+
+
+def make_envs(config: Config, seed: int) -> list:
+    t = config.training
+    return [
+        tasks.load(t.task, seed=seed * 1000 + i, episode_length=t.episode_length)
+        for i in range(t.envs)
+    ]
+
+
+def collect(
+    agent: SelfPriorAgent,
+    envs: list,
+    plans: list[EpisodePlan],
+    config: Config,
+    rng: np.random.Generator,
+) -> tuple[list[Episode], list[dict]]:
+    """Runs one episode in every environment at once; returns episodes and diagnostics."""
+    t = config.training
+    n = len(envs)
+    bias = t.babbling_bias or None
+    babblers = [UniformBabbling(env.action_spec(), int(rng.integers(2**63)), bias) for env in envs]
+    for env, plan in zip(envs, plans, strict=True):
+        env.task.attach_step = plan.attach_step
+    steps = [env.reset() for env in envs]
+    n_actions = agent.n_actions
+    state = agent.initial_state(n)
+    prev_action = torch.zeros(n, n_actions)
+    is_first = torch.ones(n, dtype=torch.bool)
+    record = {
+        k: [[] for _ in range(n)] for k in ("tactile", "proprio", "prev_action", "privileged")
+    }
+    diagnostics = [
+        {"on_grid": 0, "height": 0.0, "distance": [], "removed_at": None} for _ in range(n)
+    ]
+    length = 0
+    while True:
+        tactile = torch.as_tensor(np.stack([s.observation["tactile"] for s in steps]))
+        proprio = torch.as_tensor(np.stack([s.observation["proprioception"] for s in steps]))
+        for i, (env, s) in enumerate(zip(envs, steps, strict=True)):
+            record["tactile"][i].append(Episode.quantise(s.observation["tactile"]))
+            record["proprio"][i].append(s.observation["proprioception"])
+            record["prev_action"][i].append(prev_action[i].numpy().copy())
+            info = env.task.info(env.physics)
+            distance = info["hand_to_sticker_distance"]
+            record["privileged"][i].append(100.0 * distance if not math.isnan(distance) else 5.0)
+            diagnostics[i]["on_grid"] += info["hand_on_grid"]
+            diagnostics[i]["height"] += info["hand_position"][2]
+            if not math.isnan(distance):
+                diagnostics[i]["distance"].append(distance)
+        if steps[0].last():
+            break
+        policy_action, state = agent.step(state, prev_action, tactile, proprio, is_first)
+        actions = []
+        for i, (plan, s) in enumerate(zip(plans, steps, strict=True)):
+            if plan.policy == "random":
+                action = babblers[i](s)
+            else:
+                noise = rng.normal(0.0, t.exploration_noise, n_actions)
+                action = np.clip(policy_action[i].numpy() + noise, -1.0, 1.0).astype(np.float32)
+            actions.append(action)
+        was_on = [env.task.sticker_attached for env in envs]
+        steps = [env.step(a) for env, a in zip(envs, actions, strict=True)]
+        length += 1
+        for i, env in enumerate(envs):
+            if (
+                was_on[i]
+                and not env.task.sticker_attached
+                and diagnostics[i]["removed_at"] is None
+            ):
+                diagnostics[i]["removed_at"] = length
+        prev_action = torch.as_tensor(np.stack(actions), dtype=torch.float32)
+        is_first = torch.zeros(n, dtype=torch.bool)
+    episodes = []
+    for i, plan in enumerate(plans):
+        frames = len(record["tactile"][i])
+        episodes.append(
+            Episode(
+                tactile=np.stack(record["tactile"][i]),
+                proprioception=np.stack(record["proprio"][i]).astype(np.float32),
+                prev_action=np.stack(record["prev_action"][i]).astype(np.float32),
+                sticker=plan.attach_step is not None,
+                policy=plan.policy,
+                privileged=np.array(record["privileged"][i], dtype=np.float32)
+                if config.efe.privileged_reward
+                else None,
+            )
+        )
+        d = diagnostics[i]
+        d["on_grid"] /= frames
+        d["height"] /= frames
+        d["distance"] = float(np.mean(d["distance"])) if d["distance"] else None
+        d.update(policy=plan.policy, sticker=plan.attach_step is not None)
+    return episodes, diagnostics
+
+
+def _save_checkpoint(
+    run_dir: Path, agent: SelfPriorAgent, progress: dict, rng: np.random.Generator
+) -> None:
+    state = {
+        "agent": agent.full_state(),
+        "progress": progress,
+        "numpy_rng": rng.bit_generator.state,
+        "torch_rng": torch.get_rng_state(),
+    }
+    partial = run_dir / f".{CHECKPOINT}.partial"
+    torch.save(state, partial)
+    os.replace(partial, run_dir / CHECKPOINT)
+
+
+def load_checkpoint(run_dir: str | Path) -> tuple[Config, SelfPriorAgent, dict]:
+    """The run's config, its agent (networks and optimisers restored) and the checkpoint."""
+    run_dir = Path(run_dir)
+    if not (run_dir / CHECKPOINT).is_file():
+        raise FileNotFoundError(f"no {CHECKPOINT} in {run_dir}: nothing to resume or load")
+    config = Config.from_dict(json.loads((run_dir / "config.json").read_text()))
+    env = tasks.load(config.training.task)
+    agent = SelfPriorAgent(config, env.observation_spec(), env.action_spec())
+    checkpoint = torch.load(run_dir / CHECKPOINT, map_location="cpu", weights_only=False)
+    agent.load_full_state(checkpoint["agent"])
+    return config, agent, checkpoint
+
+
+def train(
+    config: Config,
+    run_dir: str | Path,
+    seed: int = 0,
+    resume: bool = False,
+    progress: bool = True,
+    evaluate_fn=None,
+) -> Path:
+    """Trains (or resumes) a run; returns its directory."""
+    from torch.utils.tensorboard import SummaryWriter
+
+    run_dir = Path(run_dir)
+    if resume:
+        config, agent, checkpoint = load_checkpoint(run_dir)
+        done = checkpoint["progress"]
+        seed = json.loads((run_dir / "run.json").read_text())["seed"]
+        rng = np.random.default_rng()
+        rng.bit_generator.state = checkpoint["numpy_rng"]
+        torch.set_rng_state(checkpoint["torch_rng"])
+    else:
+        validate(config)
+        if (run_dir / CHECKPOINT).exists():
+            raise FileExistsError(f"{run_dir} already holds a run; pass --resume to continue it")
+        (run_dir / "episodes").mkdir(parents=True, exist_ok=True)
+        (run_dir / "config.json").write_text(json.dumps(config.to_dict(), indent=2) + "\n")
+        (run_dir / "run.json").write_text(
+            json.dumps({"seed": seed, **run_record()}, indent=2) + "\n"
+        )
+        torch.manual_seed(seed)
+        rng = np.random.default_rng(seed)
+        env = tasks.load(config.training.task)
+        agent = SelfPriorAgent(config, env.observation_spec(), env.action_spec())
+        done = {"episodes": 0, "updates": 0, "seconds": 0.0}
+    t = config.training
+    if t.threads:
+        torch.set_num_threads(t.threads)
+    replay = Replay(t.replay_episodes)
+    files = sorted((run_dir / "episodes").glob("*.npz"))
+    for path in files[: done["episodes"]][-t.replay_episodes :]:
+        replay.add(Episode.load(path))
+    envs = make_envs(config, seed + 7919 * done["episodes"])
+    writer = SummaryWriter(str(run_dir / "tb"))
+    bar = tqdm(
+        total=t.episodes,
+        initial=done["episodes"],
+        desc=f"training {run_dir.name}",
+        unit="episode",
+        disable=not progress,
+    )
+    start, since_checkpoint = time.perf_counter() - done["seconds"], 0
+    try:
+        while done["episodes"] < t.episodes:
+            plans = [_plan(config, done["episodes"] + i, rng) for i in range(len(envs))]
+            episodes, diagnostics = collect(agent, envs, plans, config, rng)
+            for episode, d in zip(episodes, diagnostics, strict=True):
+                episode.save(run_dir / "episodes" / f"{done['episodes']:06d}.npz")
+                replay.add(episode)
+                done["episodes"] += 1
+                since_checkpoint += 1
+                kind = f"{d['policy']}_{'sticker' if d['sticker'] else 'clean'}"
+                writer.add_scalar(f"diagnostics/{kind}/on_grid", d["on_grid"], done["episodes"])
+                writer.add_scalar(
+                    f"diagnostics/{kind}/height_mm", 1e3 * d["height"], done["episodes"]
+                )
+                if d["sticker"]:
+                    writer.add_scalar(
+                        f"diagnostics/{kind}/removed",
+                        d["removed_at"] is not None,
+                        done["episodes"],
+                    )
+                    if d["distance"] is not None:
+                        writer.add_scalar(
+                            f"diagnostics/{kind}/distance_mm",
+                            1e3 * d["distance"],
+                            done["episodes"],
+                        )
+            bar.update(len(episodes))
+            if done["episodes"] >= t.initial_episodes:
+                totals: dict[str, list[float]] = {}
+                for _ in range(t.updates_per_episode * len(envs)):
+                    batch = replay.sample(t.batch, t.length, rng)
+                    for key, value in agent.update(batch, rng).items():
+                        totals.setdefault(key, []).append(value)
+                    done["updates"] += 1
+                for key, values in totals.items():
+                    writer.add_scalar(key, float(np.mean(values)), done["updates"])
+                bar.set_postfix(
+                    updates=done["updates"], efe=f"{np.mean(totals.get('efe/total', [0])):.1f}"
+                )
+            done["seconds"] = time.perf_counter() - start
+            writer.add_scalar("time/hours", done["seconds"] / 3600, done["episodes"])
+            if t.eval_every and evaluate_fn and done["episodes"] % t.eval_every < len(envs):
+                result = evaluate_fn(agent, config, done)
+                with open(run_dir / "eval.jsonl", "a") as f:
+                    f.write(json.dumps(result) + "\n")
+                for key in ("reach_rate", "removal_rate"):
+                    writer.add_scalar(f"eval/{key}", result[key], done["episodes"])
+            if since_checkpoint >= t.checkpoint_every or done["episodes"] >= t.episodes:
+                _save_checkpoint(run_dir, agent, done, rng)
+                since_checkpoint = 0
+    except NonFiniteLoss as err:
+        raise NonFiniteLoss(
+            f"{err} after {done['updates']} updates; the run stopped and its last checkpoint "
+            f"({run_dir / CHECKPOINT}) is intact"
+        ) from None
+    finally:
+        bar.close()
+        writer.close()
+    return run_dir

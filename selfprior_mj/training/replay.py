@@ -1,0 +1,137 @@
+r"""Episode replay: whole episodes in, fixed-length sequences out.
+
+Each stored step ``t`` holds the observation :math:`o_t` and the action that led to it,
+:math:`a_{t-1}` (``prev_action``; zero at ``t = 0``, where ``is_first`` is set), so that a sampled
+sequence pairs every observation with the action before it, as the RSSM consumes them. Sequences
+never cross an episode boundary. Touch is stored as uint8 (the height law's intensities are
+multiples of 0.05, stored to within 0.002).
+
+Each episode carries its kind: ``sticker`` (whether the caregiver attached one) and ``policy``
+(``random`` or ``agent``): data-collection facts, as in the paper's replay grouping, not
+per-step evaluation quantities.
+"""
+
+from __future__ import annotations
+
+import collections
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["Episode", "Replay"]
+
+
+@dataclass
+class Episode:
+    """One episode of ``T + 1`` observations."""
+
+    tactile: np.ndarray  # (T + 1, U, V) uint8
+    proprioception: np.ndarray  # (T + 1, n) float32, raw units (rad, m)
+    prev_action: np.ndarray  # (T + 1, A) float32; row 0 is zeros
+    sticker: bool
+    policy: str
+    privileged: np.ndarray | None = None  # (T + 1,) float32, pipeline validation only
+
+    def __post_init__(self) -> None:
+        n = len(self.tactile)
+        if len(self.proprioception) != n or len(self.prev_action) != n:
+            raise ValueError(
+                f"episode arrays disagree in length: tactile {len(self.tactile)}, "
+                f"proprioception {len(self.proprioception)}, prev_action {len(self.prev_action)}"
+            )
+        if self.tactile.dtype != np.uint8:
+            raise ValueError("episode tactile must be uint8 (use Episode.quantise)")
+
+    def __len__(self) -> int:
+        return len(self.tactile)
+
+    @staticmethod
+    def quantise(tactile: np.ndarray) -> np.ndarray:
+        return np.round(np.clip(tactile, 0.0, 1.0) * 255).astype(np.uint8)
+
+    def save(self, path: str | Path) -> None:
+        arrays = {
+            "tactile": self.tactile,
+            "proprioception": self.proprioception,
+            "prev_action": self.prev_action,
+            "sticker": np.array(self.sticker),
+            "policy": np.array(self.policy),
+        }
+        if self.privileged is not None:
+            arrays["privileged"] = self.privileged
+        path = Path(path)
+        partial = path.with_name(f".{path.name}.partial.npz")
+        np.savez_compressed(partial, **arrays)
+        partial.replace(path)
+
+    @classmethod
+    def load(cls, path: str | Path) -> Episode:
+        with np.load(path) as data:
+            return cls(
+                tactile=data["tactile"],
+                proprioception=data["proprioception"],
+                prev_action=data["prev_action"],
+                sticker=bool(data["sticker"]),
+                policy=str(data["policy"]),
+                privileged=data["privileged"] if "privileged" in data.files else None,
+            )
+
+
+class Replay:
+    """The most recent ``capacity`` episodes, sampled as ``(B, L)`` sequences.
+
+    Example:
+        >>> replay = Replay(capacity=2)
+        >>> T = 10
+        >>> replay.add(Episode(np.zeros((T, 80, 30), np.uint8), np.zeros((T, 3), np.float32),
+        ...                    np.zeros((T, 3), np.float32), sticker=False, policy="random"))
+        >>> batch = replay.sample(4, 5, np.random.default_rng(0))
+        >>> batch["tactile"].shape, batch["is_first"].shape
+        ((4, 5, 80, 30), (4, 5))
+    """
+
+    def __init__(self, capacity: int) -> None:
+        self.episodes: collections.deque[Episode] = collections.deque(maxlen=capacity)
+
+    def add(self, episode: Episode) -> None:
+        self.episodes.append(episode)
+
+    def __len__(self) -> int:
+        return len(self.episodes)
+
+    @property
+    def steps(self) -> int:
+        return sum(len(e) for e in self.episodes)
+
+    def sample(self, batch: int, length: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
+        """``batch`` sequences of ``length`` steps, each from one episode (uniform over episodes,
+        then over start steps)."""
+        usable = [e for e in self.episodes if len(e) >= length]
+        if not usable:
+            raise ValueError(f"no episode in replay has {length} steps")
+        picks = rng.integers(len(usable), size=batch)
+        tactile, proprio, action, first, sticker, privileged = [], [], [], [], [], []
+        for pick in picks:
+            episode = usable[pick]
+            start = int(rng.integers(len(episode) - length + 1))
+            window = slice(start, start + length)
+            tactile.append(episode.tactile[window])
+            proprio.append(episode.proprioception[window])
+            action.append(episode.prev_action[window])
+            is_first = np.zeros(length, dtype=bool)
+            is_first[0] = start == 0
+            first.append(is_first)
+            sticker.append(episode.sticker)
+            if episode.privileged is not None:
+                privileged.append(episode.privileged[window])
+        out = {
+            "tactile": np.stack(tactile).astype(np.float32) / 255.0,
+            "proprioception": np.stack(proprio),
+            "prev_action": np.stack(action),
+            "is_first": np.stack(first),
+            "sticker": np.array(sticker),
+        }
+        if len(privileged) == batch:
+            out["privileged"] = np.stack(privileged)
+        return out

@@ -1,0 +1,175 @@
+r"""The RSSM of §3.2 (Eq. 13) and Appendix A.2.2, trained by Eq. 14.
+
+- Deterministic state: :math:`h_t = f_\phi(h_{t-1}, s_{t-1}, a_{t-1})`: a linear layer (+ ELU)
+  encodes :math:`[s_{t-1}, a_{t-1}]`, a GRU cell takes it with :math:`h_{t-1}`.
+- Stochastic prior :math:`p_\phi(\hat s_t | h_t)` and posterior :math:`q_\phi(s_t | h_t, o_t)`:
+  MLPs (one hidden layer of 200, ELU) to a diagonal Gaussian.
+- Likelihood :math:`p_\phi(o_t | h_t, s_t)`: a linear layer maps :math:`[h_t, s_t]` to the
+  embedded observation :math:`\hat o_t`, which the decoders turn into tactile and proprioceptive
+  means (unit-variance Gaussians).
+
+Pairing: the action fed with observation :math:`o_t` is :math:`a_{t-1}`, the action that led to
+it (replay stores it that way; zero at an episode's first step, where the state also restarts).
+
+Eq. 14 with free nats and KL scale: :math:`\mathcal F = \beta \max(D_{KL}[q \| p], n_{free}) -
+\mathbb E_q[\log p(o|h,s)]`, the KL clamped per step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor, nn
+from torch.distributions import Normal, kl_divergence
+
+from selfprior_mj.config import EncoderConfig, RSSMConfig
+from selfprior_mj.encoder import Decoder, Encoder
+
+__all__ = ["RSSM", "LatentState", "WorldModel"]
+
+
+@dataclass
+class LatentState:
+    """``h`` (deterministic), ``s`` (stochastic sample), and the Gaussian ``mean``/``std`` of s."""
+
+    h: Tensor
+    s: Tensor
+    mean: Tensor
+    std: Tensor
+
+    @property
+    def distribution(self) -> Normal:
+        return Normal(self.mean, self.std)
+
+    def features(self, inputs: str = "full") -> Tensor:
+        """What the actor and utility see: ``s`` or ``[h, s]``."""
+        return self.s if inputs == "stochastic" else torch.cat([self.h, self.s], -1)
+
+    def detach(self) -> LatentState:
+        return LatentState(self.h.detach(), self.s.detach(), self.mean.detach(), self.std.detach())
+
+    @staticmethod
+    def stack(states: list[LatentState], dim: int = 1) -> LatentState:
+        return LatentState(
+            *(torch.stack([getattr(x, k) for x in states], dim) for k in ("h", "s", "mean", "std"))
+        )
+
+    def flatten(self) -> LatentState:
+        """Merges all leading dimensions."""
+        return LatentState(
+            *(
+                getattr(self, k).reshape(-1, getattr(self, k).shape[-1])
+                for k in ("h", "s", "mean", "std")
+            )
+        )
+
+    def index(self, idx: Tensor) -> LatentState:
+        return LatentState(self.h[idx], self.s[idx], self.mean[idx], self.std[idx])
+
+
+class RSSM(nn.Module):
+    """Recurrent state-space model over embeddings and actions."""
+
+    def __init__(self, config: RSSMConfig, embedding: int, n_actions: int) -> None:
+        super().__init__()
+        self.config = config
+        d, z, hidden = config.deterministic, config.stochastic, config.hidden
+        self.input = nn.Sequential(nn.Linear(z + n_actions, hidden), nn.ELU())
+        self.gru = nn.GRUCell(hidden, d)
+        self.prior_net = nn.Sequential(nn.Linear(d, hidden), nn.ELU(), nn.Linear(hidden, 2 * z))
+        self.posterior_net = nn.Sequential(
+            nn.Linear(d + embedding, hidden), nn.ELU(), nn.Linear(hidden, 2 * z)
+        )
+        self.likelihood = nn.Linear(d + z, embedding)
+
+    def initial(self, batch: int, device: torch.device | str = "cpu") -> LatentState:
+        d, z = self.config.deterministic, self.config.stochastic
+        zeros = torch.zeros(batch, z, device=device)
+        return LatentState(
+            torch.zeros(batch, d, device=device), zeros, zeros, torch.ones_like(zeros)
+        )
+
+    def _gaussian(self, params: Tensor) -> tuple[Tensor, Tensor]:
+        mean, raw = params.chunk(2, -1)
+        return mean, nn.functional.softplus(raw) + self.config.min_std
+
+    def prior(self, state: LatentState, action: Tensor) -> LatentState:
+        """One imagined step: :math:`h_t = f(h_{t-1}, s_{t-1}, a_{t-1})`, :math:`\\hat s_t \\sim p(\\cdot|h_t)`."""
+        h = self.gru(self.input(torch.cat([state.s, action], -1)), state.h)
+        mean, std = self._gaussian(self.prior_net(h))
+        return LatentState(h, mean + std * torch.randn_like(std), mean, std)
+
+    def posterior(self, h: Tensor, embedding: Tensor) -> tuple[Tensor, Tensor]:
+        """Mean and std of :math:`q(s_t | h_t, o_t)`."""
+        return self._gaussian(self.posterior_net(torch.cat([h, embedding], -1)))
+
+    def observe(
+        self,
+        embeddings: Tensor,
+        prev_actions: Tensor,
+        is_first: Tensor,
+        start: LatentState | None = None,
+    ) -> tuple[LatentState, LatentState]:
+        """Filters a batch of sequences: returns posterior and prior states, each ``(B, T, ...)``.
+
+        Arguments:
+            embeddings: ``(B, T, E)``, the embedded :math:`o_t`.
+            prev_actions: ``(B, T, A)``, :math:`a_{t-1}` for each :math:`o_t`.
+            is_first: ``(B, T)`` bool, where an episode starts (the state restarts there).
+        """
+        batch, steps = embeddings.shape[:2]
+        state = self.initial(batch, embeddings.device) if start is None else start
+        posteriors, priors = [], []
+        for t in range(steps):
+            keep = (~is_first[:, t]).float()[:, None]
+            state = LatentState(state.h * keep, state.s * keep, state.mean, state.std)
+            prior = self.prior(state, prev_actions[:, t] * keep)
+            mean, std = self.posterior(prior.h, embeddings[:, t])
+            state = LatentState(prior.h, mean + std * torch.randn_like(std), mean, std)
+            posteriors.append(state)
+            priors.append(prior)
+        return LatentState.stack(posteriors), LatentState.stack(priors)
+
+    def predicted_embedding(self, state: LatentState) -> Tensor:
+        """The likelihood's embedded observation :math:`\\hat o_t` from :math:`[h_t, s_t]`."""
+        return self.likelihood(torch.cat([state.h, state.s], -1))
+
+
+class WorldModel(nn.Module):
+    """Encoder, RSSM and decoders, with the loss of Eq. 14."""
+
+    def __init__(
+        self,
+        encoder_config: EncoderConfig,
+        rssm_config: RSSMConfig,
+        tactile_shape: tuple[int, int],
+        n_joints: int,
+        n_actions: int,
+    ) -> None:
+        super().__init__()
+        self.encoder = Encoder(encoder_config, tactile_shape, n_joints)
+        self.decoder = Decoder(encoder_config, tactile_shape, n_joints)
+        self.rssm = RSSM(rssm_config, encoder_config.embedding, n_actions)
+        self.config = rssm_config
+
+    def decode(self, state: LatentState) -> tuple[Tensor, Tensor]:
+        """Tactile and (normalised) proprioception means of :math:`p(o | h, s)`."""
+        return self.decoder(self.rssm.predicted_embedding(state))
+
+    def loss(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, Tensor], LatentState]:
+        """Eq. 14 on a batch; returns the loss, its named terms and the posterior states."""
+        embeddings = self.encoder(batch["tactile"], batch["proprioception"])
+        posterior, prior = self.rssm.observe(embeddings, batch["prev_action"], batch["is_first"])
+        tactile, proprioception = self.decode(posterior)
+        tactile_nll = 0.5 * (tactile - batch["tactile"]).square().sum((-2, -1))
+        proprio_nll = 0.5 * (proprioception - batch["proprioception"]).square().sum(-1)
+        kl = kl_divergence(posterior.distribution, prior.distribution).sum(-1)
+        kl_loss = self.config.kl_scale * torch.clamp(kl, min=self.config.free_nats)
+        loss = (tactile_nll + proprio_nll + kl_loss).mean()
+        terms = {
+            "tactile_nll": tactile_nll.mean(),
+            "proprioception_nll": proprio_nll.mean(),
+            "kl": kl.mean(),
+        }
+        return loss, terms, posterior

@@ -1,0 +1,336 @@
+"""The deep agent (§3.2, Appendix A.2-A.3): shapes, the a_{t-1}/o_t pairing, episode boundaries,
+free nats, lambda-returns, the self-prior's density, EFE signs, checkpoints and resume."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from selfprior_mj import tasks
+from selfprior_mj.actor_critic import lambda_returns
+from selfprior_mj.config import Config, SelfPriorConfig, apply_overrides, debug, paper, preset
+from selfprior_mj.encoder import Decoder, Encoder
+from selfprior_mj.evaluation import load_agent
+from selfprior_mj.self_prior import SelfPrior
+from selfprior_mj.training import Episode, Replay, SelfPriorAgent, train
+from selfprior_mj.training.loop import EpisodePlan, collect, make_envs
+
+ENV = tasks.load("sticker_reach")
+
+
+def _agent(config: Config | None = None) -> SelfPriorAgent:
+    torch.manual_seed(0)
+    return SelfPriorAgent(config or debug(), ENV.observation_spec(), ENV.action_spec())
+
+
+# -- the paper's sizes ---------------------------------------------------------------------------
+
+
+def test_paper_preset_matches_table_3() -> None:
+    c = paper()
+    assert c.encoder.channels == (4, 8, 16, 16) and c.encoder.kernels == (4, 4, 4, 2)
+    assert (c.encoder.mlp_hidden, c.encoder.mlp_layers, c.encoder.embedding) == (32, 2, 64)
+    assert (c.rssm.deterministic, c.rssm.stochastic, c.rssm.hidden) == (200, 30, 200)
+    assert (c.rssm.free_nats, c.rssm.kl_scale, c.rssm.lr) == (3.0, 2.0, 1e-3)
+    assert (c.self_prior.transforms, c.self_prior.hidden, c.self_prior.sticker_fraction) == (
+        3,
+        64,
+        0.05,
+    )
+    a = c.actor_critic
+    assert (a.hidden, a.layers, a.lr, a.discount, a.lambda_, a.horizon) == (
+        200,
+        3,
+        1e-3,
+        0.99,
+        0.95,
+        15,
+    )
+    assert c.efe.action_entropy == 1e-4 and c.efe.self_prior == 1.0
+    assert c.efe.extrinsic == 0.0 and c.efe.information_gain == 0.0
+    t = c.training
+    assert (t.episode_length, t.initial_episodes, t.episodes, t.replay_episodes) == (
+        1000,
+        100,
+        2000,
+        450,
+    )
+    assert (t.updates_per_episode, t.batch, t.length, t.grad_clip) == (100, 50, 50, 100.0)
+    assert (t.exploration_noise, t.policy_fraction, t.sticker_fraction) == (0.3, 0.5, 0.5)
+
+
+def test_encoder_cnn_ends_at_the_64_d_embedding_and_decoders_restore_shapes() -> None:
+    config = paper().encoder
+    encoder, decoder = Encoder(config, (80, 30), 3), Decoder(config, (80, 30), 3)
+    assert isinstance(encoder.tactile_out, torch.nn.Identity)  # 16 x 4 x 1 = 64, no projection
+    e = encoder(torch.rand(2, 5, 80, 30), torch.rand(2, 5, 3))
+    tactile, proprio = decoder(e)
+    assert e.shape == (2, 5, 64) and tactile.shape == (2, 5, 80, 30) and proprio.shape == (2, 5, 3)
+
+
+def test_world_model_and_imagination_shapes() -> None:
+    agent = _agent(dataclasses.replace(debug(), rssm=paper().rssm))
+    B, L = 3, 6
+    batch = {
+        "tactile": torch.rand(B, L, 80, 30),
+        "proprioception": torch.rand(B, L, 3),
+        "prev_action": torch.rand(B, L, 3),
+        "is_first": torch.zeros(B, L, dtype=torch.bool),
+    }
+    loss, terms, posterior = agent.world_model.loss(batch)
+    assert (
+        loss.shape == () and posterior.h.shape == (B, L, 200) and posterior.s.shape == (B, L, 30)
+    )
+    assert set(terms) == {"tactile_nll", "proprioception_nll", "kl"}
+
+
+# -- pairing and boundaries ------------------------------------------------------------------------
+
+
+def test_collected_episodes_pair_each_observation_with_the_action_before_it() -> None:
+    config = apply_overrides(debug(), ["training.envs=1", "training.episode_length=12"])
+    agent = _agent(config)
+    envs = make_envs(config, seed=3)
+    (episode,), _ = collect(
+        agent, envs, [EpisodePlan("random", None)], config, np.random.default_rng(0)
+    )
+    assert len(episode) == 13  # o_0 .. o_12
+    np.testing.assert_array_equal(episode.prev_action[0], 0.0)
+    # Replay the recorded actions in a fresh copy of the env: o_t must follow from a_{t-1}.
+    env = make_envs(config, seed=3)[0]
+    env.task.attach_step = None
+    time_step = env.reset()
+    np.testing.assert_allclose(time_step.observation["proprioception"], episode.proprioception[0])
+    for t in range(1, len(episode)):
+        time_step = env.step(episode.prev_action[t])
+        np.testing.assert_allclose(
+            time_step.observation["proprioception"], episode.proprioception[t]
+        )
+
+
+def test_replay_sequences_stay_inside_episodes_and_keep_the_pairing() -> None:
+    replay, rng = Replay(capacity=3), np.random.default_rng(0)
+    for k in range(3):
+        T = 20 + k
+        marks = np.arange(T, dtype=np.float32) + 100 * k  # step index, per episode
+        replay.add(
+            Episode(
+                tactile=np.zeros((T, 80, 30), np.uint8),
+                proprioception=np.stack([marks] * 3, 1),
+                prev_action=np.stack([marks - 1] * 3, 1) * (marks > 100 * k)[:, None],
+                sticker=bool(k % 2),
+                policy="random",
+            )
+        )
+    batch = replay.sample(64, 8, rng)
+    p, a = batch["proprioception"][..., 0], batch["prev_action"][..., 0]
+    episode = (p // 100).astype(int)
+    assert (episode == episode[:, :1]).all()  # never crosses an episode
+    np.testing.assert_array_equal(np.diff(p, axis=1), 1.0)  # consecutive steps
+    step = p % 100
+    np.testing.assert_array_equal(a[step > 0], p[step > 0] - 1)  # a_{t-1} beside o_t
+    np.testing.assert_array_equal(batch["is_first"], step == 0)
+    np.testing.assert_array_equal(batch["sticker"], episode[:, 0] % 2 == 1)
+
+
+def test_the_rssm_restarts_its_state_at_an_episode_start() -> None:
+    rssm = _agent().world_model.rssm
+    torch.manual_seed(1)
+    embeddings, actions = torch.randn(1, 6, 64), torch.randn(1, 6, 3)
+    first = torch.tensor([[True, False, False, True, False, False]])
+    torch.manual_seed(2)
+    joined, _ = rssm.observe(embeddings, actions, first)
+    torch.manual_seed(2)
+    alone, _ = rssm.observe(embeddings[:, 3:], actions[:, 3:], first[:, 3:])
+    # After the boundary the state does not depend on the first episode (only on noise draws,
+    # so compare the deterministic part of the first step after it).
+    h_after = rssm.prior(rssm.initial(1), torch.zeros(1, 3)).h
+    torch.testing.assert_close(joined.h[:, 3], h_after)
+    torch.testing.assert_close(alone.h[:, 0], h_after)
+
+
+# -- losses ------------------------------------------------------------------------------------------
+
+
+def test_free_nats_stop_the_kl_gradient_below_three_nats() -> None:
+    agent = _agent()
+    wm = agent.world_model
+    batch = {
+        "tactile": torch.zeros(2, 4, 80, 30),
+        "proprioception": torch.zeros(2, 4, 3),
+        "prev_action": torch.zeros(2, 4, 3),
+        "is_first": torch.zeros(2, 4, dtype=torch.bool),
+    }
+    _, terms, _ = wm.loss(batch)
+    assert terms["kl"] < wm.config.free_nats  # a fresh model's KL is small
+    loss, _, _ = wm.loss(batch)
+    loss.backward()
+    grads = [p.grad for p in wm.rssm.prior_net.parameters()]
+    assert all(g is None or torch.count_nonzero(g) == 0 for g in grads)  # prior only meets the KL
+
+
+def test_lambda_returns_match_a_hand_computation() -> None:
+    costs = torch.tensor([1.0, 2.0, 3.0])
+    values = torch.tensor([10.0, 20.0, 30.0, 40.0])
+    gamma, lam = 0.9, 0.5
+    r2 = 3.0 + gamma * ((1 - lam) * 40.0 + lam * 40.0)  # G_H = g(s_H)
+    r1 = 2.0 + gamma * ((1 - lam) * 30.0 + lam * r2)
+    r0 = 1.0 + gamma * ((1 - lam) * 20.0 + lam * r1)
+    torch.testing.assert_close(
+        lambda_returns(costs, values, gamma, lam), torch.tensor([r0, r1, r2])
+    )
+    # lambda = 0: one-step bootstraps; lambda = 1, gamma = 1: sums of costs plus the last value.
+    torch.testing.assert_close(
+        lambda_returns(costs, values, gamma, 0.0), costs + gamma * values[1:]
+    )
+    torch.testing.assert_close(
+        lambda_returns(costs, values, 1.0, 1.0), torch.tensor([46.0, 45.0, 43.0])
+    )
+
+
+def test_the_self_prior_fits_a_toy_density() -> None:
+    """Two Gaussian blobs in 2-D: after fitting, points of the blobs are far likelier than points
+    between them, and the log-likelihood is near the true entropy bound."""
+    torch.manual_seed(0)
+    prior = SelfPrior(SelfPriorConfig(transforms=3, hidden=32, lr=3e-3), features=2)
+    optimiser = torch.optim.AdamW(prior.parameters(), lr=3e-3)
+    centres = torch.tensor([[-2.0, 0.0], [2.0, 0.0]])
+
+    def sample(n: int) -> torch.Tensor:
+        return centres[torch.randint(2, (n,))] + 0.3 * torch.randn(n, 2)
+
+    prior.update_statistics(sample(4096))
+    for _ in range(400):
+        loss, _ = prior.loss(sample(256), torch.ones(256))
+        optimiser.zero_grad()
+        loss.backward()
+        optimiser.step()
+    with torch.no_grad():
+        on_blob = prior.log_prob(centres)
+        between = prior.log_prob(torch.tensor([[0.0, 0.0], [0.0, 2.0]]))
+        nll = -prior.log_prob(sample(4096)).mean()
+    assert on_blob.min() > between.max() + 3.0
+    # The data's entropy in the flow's standardised space is about 1.63 nats (two blobs of
+    # std 0.15 at +-0.99 along x, unit std along y): the fit must come close to it.
+    assert nll < 1.9
+
+
+def test_sticker_frames_are_weighted_to_the_configured_fraction() -> None:
+    agent = _agent()
+    sticker = torch.tensor([[1.0] * 4, [0.0] * 4, [0.0] * 4, [1.0] * 4])
+    w = agent._sticker_weights(sticker)
+    share = (w * sticker).sum() / w.sum()
+    assert share == pytest.approx(agent.config.self_prior.sticker_fraction)
+
+
+def test_efe_signs_familiar_observations_cost_less() -> None:
+    """The self-prior term is -log p: a state whose embedded observation the flow finds likely
+    has lower EFE; information gain enters with a minus sign (novelty lowers EFE)."""
+    config = apply_overrides(debug(), ["efe.information_gain=1.0"])
+    agent = _agent(config)
+    rssm = agent.world_model.rssm
+    state = rssm.prior(rssm.initial(64), torch.zeros(64, 3))
+    embedded = rssm.predicted_embedding(state).detach()
+    agent.self_prior.update_statistics(embedded)
+    total, terms = agent.efe(state)
+    log_p = agent.self_prior.log_prob(embedded)
+    torch.testing.assert_close(terms["self_prior"], -log_p)
+    assert (terms["information_gain"] <= 0).all()
+    torch.testing.assert_close(total, terms["self_prior"] + terms["information_gain"])
+    with pytest.raises(ValueError, match="preferred_prior"):
+        _agent(apply_overrides(debug(), ["efe.extrinsic=1.0"]))
+
+
+# -- config --------------------------------------------------------------------------------------------
+
+
+def test_overrides_parse_and_bad_ones_say_what_is_valid() -> None:
+    c = apply_overrides(
+        preset("cpu"),
+        [
+            "training.episodes=40",
+            "efe.information_gain=0.5",
+            "training.sticker_attach=(5, 9)",
+            "actor_critic.inputs=stochastic",
+        ],
+    )
+    assert c.training.episodes == 40 and c.efe.information_gain == 0.5
+    assert c.training.sticker_attach == (5, 9) and c.actor_critic.inputs == "stochastic"
+    assert Config.from_dict(json.loads(json.dumps(c.to_dict()))) == c
+    for bad, message in [
+        ("training.epsiodes=3", "fields"),
+        ("trainin.episodes=3", "sections"),
+        ("training.episodes=many", "bad value"),
+        ("episodes=3", "section"),
+        ("actor_critic.inputs=both", "inputs"),
+        ("training.length=5000", "length"),
+    ]:
+        with pytest.raises(ValueError, match=message):
+            apply_overrides(preset("cpu"), [bad])
+    with pytest.raises(ValueError, match="presets"):
+        preset("gpu")
+
+
+# -- end to end, checkpoints, resume ----------------------------------------------------------------
+
+
+def test_a_tiny_run_trains_checkpoints_and_resumes(tmp_path) -> None:
+    run = tmp_path / "run"
+    config = apply_overrides(debug(), ["training.episodes=4", "training.checkpoint_every=2"])
+    train(config, run, seed=0, progress=False)
+    saved = torch.load(run / "checkpoint.pt", weights_only=False)
+    assert saved["progress"]["episodes"] == 4 and saved["progress"]["updates"] == 2 * 2
+    recorded = json.loads((run / "run.json").read_text())
+    assert recorded["seed"] == 0 and "versions" in recorded and "git" in recorded
+    assert Config.from_dict(json.loads((run / "config.json").read_text())) == config
+    # Resume with a longer schedule: the checkpoint's counters continue.
+    data = json.loads((run / "config.json").read_text())
+    data["training"]["episodes"] = 6
+    (run / "config.json").write_text(json.dumps(data))
+    train(config, run, resume=True, progress=False)
+    resumed = torch.load(run / "checkpoint.pt", weights_only=False)
+    assert resumed["progress"]["episodes"] == 6 and resumed["progress"]["updates"] == 6
+    assert len(list((run / "episodes").glob("*.npz"))) == 6
+    with pytest.raises(FileExistsError, match="resume"):
+        train(config, run, seed=0, progress=False)
+
+
+def test_checkpoint_round_trip_restores_every_network_and_the_policy(tmp_path) -> None:
+    run = tmp_path / "run"
+    train(apply_overrides(debug(), ["training.episodes=2"]), run, seed=1, progress=False)
+    agent = load_agent(run)
+    saved = torch.load(run / "checkpoint.pt", weights_only=False)["agent"]["networks"]
+    for key, value in agent.model.state_dict().items():
+        torch.testing.assert_close(value, saved[key])
+    env = tasks.load("sticker_reach", seed=0, attach_step=0)
+    time_step = env.reset()
+    action = agent.act(time_step)
+    assert action.shape == (3,) and np.all(np.abs(action) <= 1)
+    assert "self_prior" in agent.expected_free_energy and math.isfinite(
+        agent.expected_free_energy["total"]
+    )
+    again = load_agent(run)
+    np.testing.assert_allclose(again.act(time_step), action, rtol=1e-5)  # deterministic acting
+
+
+def test_a_non_finite_loss_stops_with_a_clear_message(tmp_path) -> None:
+    from selfprior_mj.training import NonFiniteLoss
+
+    run = tmp_path / "run"
+    train(apply_overrides(debug(), ["training.episodes=2"]), run, seed=0, progress=False)
+    checkpoint = torch.load(run / "checkpoint.pt", weights_only=False)
+    networks = checkpoint["agent"]["networks"]
+    networks["self_prior.var"].fill_(-1.0)  # the flow's standardisation turns NaN
+    torch.save(checkpoint, run / "checkpoint.pt")
+    data = json.loads((run / "config.json").read_text())
+    data["training"]["episodes"] = 4
+    (run / "config.json").write_text(json.dumps(data))
+    before = (run / "checkpoint.pt").read_bytes()
+    with pytest.raises(NonFiniteLoss, match="self_prior loss is nan.*checkpoint"):
+        train(debug(), run, resume=True, progress=False)
+    assert (run / "checkpoint.pt").read_bytes() == before
