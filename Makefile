@@ -9,7 +9,7 @@ setup:
 	scripts/setup.sh
 
 run: setup
-	$(PY) train.py
+	$(PY) -m selfprior_mj video
 
 test: setup
 	$(PY) -m pytest
@@ -22,6 +22,7 @@ bench: setup
 	$(PY) benchmarks/env_speed.py
 	$(PY) benchmarks/render_speed.py
 	$(PY) benchmarks/discrete_speed.py
+	$(PY) benchmarks/train_speed.py
 
 doctor: setup
 	$(PY) -m selfprior_mj doctor

@@ -4,7 +4,18 @@ Architecture, one subpackage per stage of the paper's model:
 
 - :mod:`selfprior_mj.body`: MJCF bodies through named accessors, and the tactile skin (§4.2).
 - :mod:`selfprior_mj.tasks`: dm-control tasks around a body (``tasks.load("sticker_reach")``).
+- :mod:`selfprior_mj.encoder`: the observation embedding (tactile CNN + proprioception MLP).
+- :mod:`selfprior_mj.world_model`: the RSSM, trained by variational free energy (Eq. 14).
+- :mod:`selfprior_mj.self_prior`: the neural-spline-flow self-prior (Eq. 15).
+- :mod:`selfprior_mj.efe`: expected free energy terms (Eq. 6).
+- :mod:`selfprior_mj.actor_critic`: policy and utility on lambda-returns of EFE (Appendix A.3).
+- :mod:`selfprior_mj.training`: replay, the update, the headless loop, checkpoints.
+- :mod:`selfprior_mj.evaluation`: trained agents as policies; reaching metrics.
+- :mod:`selfprior_mj.discrete`: the discrete experiment (§3.1, §4.1).
 - :mod:`selfprior_mj.render`: offscreen rendering and videos with the tactile panel (Fig. 8a).
+
+``selfprior_mj.load_agent(run_dir)`` returns a trained agent with ``reset()`` and
+``act(time_step)``.
 """
 
 from selfprior_mj.render import backend as _backend
@@ -14,4 +25,13 @@ _backend.configure()
 
 __version__ = "0.1.0"
 
-__all__ = ["__version__"]
+__all__ = ["__version__", "load_agent"]
+
+
+def __getattr__(name: str) -> object:
+    # Imported on first use: torch takes a second to import, and most users of the task need none.
+    if name == "load_agent":
+        from selfprior_mj.evaluation import load_agent
+
+        return load_agent
+    raise AttributeError(f"module 'selfprior_mj' has no attribute {name!r}")

@@ -75,7 +75,7 @@ def video(args: argparse.Namespace) -> int:
 
 
 def add_video_arguments(parser: argparse.ArgumentParser) -> None:
-    """Options of a babbling-episode video (shared by ``train.py`` until training exists)."""
+    """Options of a babbling-episode video."""
     parser.add_argument("--task", default="sticker_reach", help="registered task name")
     parser.add_argument("--seed", type=int, default=0, help="seed of the task and the policy")
     parser.add_argument(

@@ -110,6 +110,9 @@ class ActorCriticConfig:
     hidden: int = 200
     layers: int = 3
     lr: float = 1e-3
+    """Actor learning rate."""
+    utility_lr: float = 1e-3
+    """Utility learning rate."""
     discount: float = 0.99
     """gamma."""
     lambda_: float = 0.95
@@ -219,6 +222,12 @@ def cpu() -> Config:
     - ``actor_critic.start_states = 128``: imagination from a random quarter of the batch's
       states; the self-prior costs ~0.14 ms per imagined state on this CPU (zuko's spline
       softmax), so 128 x 15 imagined states are ~0.27 s of a ~0.6 s update.
+    - ``actor_critic.lr = 1e-4`` (actor only; the utility keeps 1e-3): at the paper's 1e-3 the
+      actor's mean ran into the tanh's flat ends within ~100 updates here and every action stuck at
+      a corner of [-1, 1]^3 (measured with the privileged preset). Dreamer uses 8e-5.
+    - ``actor_critic.lr = 1e-4`` (actor only; the utility keeps 1e-3): at the paper's 1e-3 the
+      actor's mean ran into the tanh's flat ends within ~100 updates here and every action stuck at
+      a corner of [-1, 1]^3 (measured with the privileged preset). Dreamer uses 8e-5.
     - ``actor_critic.inputs = "full"``: the deterministic state carries what the agent has seen
       (the sticker) across steps; the stochastic state alone forgets it in imagination.
     - ``sticker_attach = (0, 100)``: the caregiver attaches the sticker at a random step, so the
@@ -234,7 +243,9 @@ def cpu() -> Config:
     return dataclasses.replace(
         base,
         preset="cpu",
-        actor_critic=dataclasses.replace(base.actor_critic, inputs="full", start_states=128),
+        actor_critic=dataclasses.replace(
+            base.actor_critic, inputs="full", start_states=128, lr=1e-4
+        ),
         training=dataclasses.replace(
             base.training,
             envs=8,

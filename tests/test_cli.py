@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -27,17 +28,53 @@ def test_doctor_reports_versions_and_working_backends() -> None:
 def test_main_job_renders_a_babbling_episode_with_a_sticker(tmp_path) -> None:
     out = tmp_path / "random.mp4"
     done = _run(
-        "train.py", "--steps", "40", "--attach-step", "10", "--size", "96", "--out", str(out)
+        "-m",
+        "selfprior_mj",
+        "video",
+        "--steps",
+        "40",
+        "--attach-step",
+        "10",
+        "--size",
+        "96",
+        "--out",
+        str(out),
     )
     assert done.returncode == 0, done.stderr
     assert "sticker on at t=10" in done.stdout and str(out) in done.stdout
     assert len(iio.imread(out, index=None)) == 41
 
 
+def test_train_py_runs_the_debug_preset_then_resumes(tmp_path) -> None:
+    run = tmp_path / "run"
+    done = _run(
+        "train.py",
+        "--preset",
+        "debug",
+        "--run-dir",
+        str(run),
+        "--eval-seeds",
+        "1",
+        "--no-video",
+        "--set",
+        "training.episodes=4",
+    )
+    assert done.returncode == 0, done.stderr
+    assert "trained 4 episodes" in done.stdout and (run / "eval.json").is_file()
+    report = json.loads((run / "eval.json").read_text())
+    assert set(report) >= {"trained", "untrained", "random", "training_hours", "updates"}
+    done = _run("train.py", "--resume", str(run), "--eval-seeds", "1", "--no-video")
+    assert done.returncode == 0, done.stderr  # already complete: evaluates and stops
+    done = _run("train.py", "--preset", "debug", "--run-dir", str(run))
+    assert done.returncode == 2 and "--resume" in done.stderr
+    done = _run("train.py", "--set", "training.episodez=3")
+    assert done.returncode == 2 and "unknown field" in done.stderr
+
+
 def test_bad_options_exit_2_with_a_message_and_write_nothing(tmp_path) -> None:
     out = tmp_path / "x.mp4"
     done = _run("-m", "selfprior_mj", "video", "--task", "nope", "--out", str(out))
     assert done.returncode == 2 and "unknown task 'nope'" in done.stderr
-    done = _run("train.py", "--attach-step", "-4", "--out", str(out))
+    done = _run("-m", "selfprior_mj", "video", "--attach-step", "-4", "--out", str(out))
     assert done.returncode == 2 and "attach_step" in done.stderr
     assert not out.exists()

@@ -12,6 +12,8 @@ gradient through the world model or the self-prior); the utility regresses it.
 
 from __future__ import annotations
 
+import math
+
 import torch
 from torch import Tensor, nn
 from torch.distributions import Independent, Normal, TransformedDistribution
@@ -52,19 +54,32 @@ def lambda_returns(costs: Tensor, values: Tensor, discount: float, lambda_: floa
 
 
 class Actor(nn.Module):
-    """:math:`q_\\theta(a|s)`: a tanh-squashed diagonal Gaussian in [-1, 1]^n."""
+    r""":math:`q_\theta(a|s)`: a tanh-squashed diagonal Gaussian in [-1, 1]^n.
+
+    As in Dreamer, the pre-squash mean is softly bounded, ``5 tanh(m / 5)``, so that it cannot run
+    off to where the squash has no gradient; the standard deviation starts near ``init_std`` and
+    is floored at ``min_std``.
+    """
 
     def __init__(
-        self, inputs: int, n_actions: int, hidden: int, layers: int, min_std: float = 0.05
+        self,
+        inputs: int,
+        n_actions: int,
+        hidden: int,
+        layers: int,
+        min_std: float = 0.1,
+        init_std: float = 1.0,
     ) -> None:
         super().__init__()
         self.net = _mlp(inputs, hidden, layers, 2 * n_actions)
         self.min_std = min_std
+        self.raw_init_std = math.log(math.expm1(init_std - min_std))
 
     def distribution(self, features: Tensor) -> TransformedDistribution:
         mean, raw = self.net(features).chunk(2, -1)
-        std = nn.functional.softplus(raw) + self.min_std
-        base = Independent(Normal(torch.tanh(mean) * 2.0, std), 1)
+        mean = 5.0 * torch.tanh(mean / 5.0)
+        std = nn.functional.softplus(raw + self.raw_init_std) + self.min_std
+        base = Independent(Normal(mean, std), 1)
         return TransformedDistribution(base, [TanhTransform(cache_size=1)])
 
     def forward(self, features: Tensor, deterministic: bool = False) -> Tensor:

@@ -45,16 +45,17 @@ class Agent:
         self.reset()
 
     def reset(self) -> None:
+        self._device = self.model.proprio_low.device
         self._state: LatentState = self.model.initial_state(1)
-        self._prev_action = torch.zeros(1, self.model.n_actions)
+        self._prev_action = torch.zeros(1, self.model.n_actions, device=self._device)
 
     def act(self, time_step: dm_env.TimeStep) -> np.ndarray:
         if time_step.first():
             self.reset()
         observation = time_step.observation
-        tactile = torch.as_tensor(observation["tactile"])[None]
-        proprio = torch.as_tensor(observation["proprioception"])[None]
-        first = torch.tensor([time_step.first()])
+        tactile = torch.as_tensor(observation["tactile"], device=self._device)[None]
+        proprio = torch.as_tensor(observation["proprioception"], device=self._device)[None]
+        first = torch.tensor([time_step.first()], device=self._device)
         action, self._state = self.model.step(
             self._state, self._prev_action, tactile, proprio, first, self.deterministic
         )
@@ -65,7 +66,7 @@ class Agent:
                 name: float(value[0]) for name, value in terms.items()
             }
         self._prev_action = action
-        return action[0].numpy().astype(np.float64)
+        return action[0].cpu().numpy().astype(np.float64)
 
 
 def load_agent(path: str | Path, deterministic: bool = True) -> Agent:

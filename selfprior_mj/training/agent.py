@@ -109,7 +109,7 @@ class SelfPriorAgent(nn.Module):
             "world_model": torch.optim.AdamW(wm_params, lr=config.rssm.lr),
             "self_prior": torch.optim.AdamW(self.self_prior.parameters(), lr=config.self_prior.lr),
             "actor": torch.optim.AdamW(self.actor.parameters(), lr=ac.lr),
-            "utility": torch.optim.AdamW(self.utility.parameters(), lr=ac.lr),
+            "utility": torch.optim.AdamW(self.utility.parameters(), lr=ac.utility_lr),
         }
 
     # -- observations -----------------------------------------------------------------------
@@ -247,7 +247,8 @@ class SelfPriorAgent(nn.Module):
             values = self.utility_target(self.features(trajectory))
             returns = lambda_returns(costs, values, ac.discount, ac.lambda_)
         with torch.no_grad():
-            low, high = torch.quantile(returns.detach().flatten(), torch.tensor([0.05, 0.95]))
+            quantiles = torch.tensor([0.05, 0.95], device=returns.device)
+            low, high = torch.quantile(returns.detach().flatten(), quantiles)
             self.return_scale.lerp_(torch.clamp(high - low, min=1.0), 0.01)
         features = self.features(trajectory).detach()
         baseline = self.utility(features[:-1])
@@ -279,12 +280,14 @@ class SelfPriorAgent(nn.Module):
                 "loss/utility": utility_loss.item(),
                 "loss/actor": actor_loss.item(),
                 "actor/entropy": entropy.item(),
-                "efe/total": float(costs.mean()),
-                "efe/return": float(returns.mean()),
+                "efe/total": float(costs.detach().mean()),
+                "efe/return": float(returns.detach().mean()),
                 "efe/return_scale": float(self.return_scale),
             }
         )
-        metrics.update({f"efe/{name}": float(value.mean()) for name, value in terms.items()})
+        metrics.update(
+            {f"efe/{name}": float(value.detach().mean()) for name, value in terms.items()}
+        )
         return metrics
 
     # -- checkpoints ------------------------------------------------------------------------

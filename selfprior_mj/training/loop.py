@@ -82,9 +82,10 @@ def collect(
         env.task.attach_step = plan.attach_step
     steps = [env.reset() for env in envs]
     n_actions = agent.n_actions
+    device = agent.proprio_low.device
     state = agent.initial_state(n)
-    prev_action = torch.zeros(n, n_actions)
-    is_first = torch.ones(n, dtype=torch.bool)
+    prev_action = torch.zeros(n, n_actions, device=device)
+    is_first = torch.ones(n, dtype=torch.bool, device=device)
     record = {
         k: [[] for _ in range(n)] for k in ("tactile", "proprio", "prev_action", "privileged")
     }
@@ -93,12 +94,16 @@ def collect(
     ]
     length = 0
     while True:
-        tactile = torch.as_tensor(np.stack([s.observation["tactile"] for s in steps]))
-        proprio = torch.as_tensor(np.stack([s.observation["proprioception"] for s in steps]))
+        tactile = torch.as_tensor(
+            np.stack([s.observation["tactile"] for s in steps]), device=device
+        )
+        proprio = torch.as_tensor(
+            np.stack([s.observation["proprioception"] for s in steps]), device=device
+        )
         for i, (env, s) in enumerate(zip(envs, steps, strict=True)):
             record["tactile"][i].append(Episode.quantise(s.observation["tactile"]))
             record["proprio"][i].append(s.observation["proprioception"])
-            record["prev_action"][i].append(prev_action[i].numpy().copy())
+            record["prev_action"][i].append(prev_action[i].cpu().numpy().copy())
             info = env.task.info(env.physics)
             distance = info["hand_to_sticker_distance"]
             record["privileged"][i].append(100.0 * distance if not math.isnan(distance) else 5.0)
@@ -109,6 +114,7 @@ def collect(
         if steps[0].last():
             break
         policy_action, state = agent.step(state, prev_action, tactile, proprio, is_first)
+        policy_action = policy_action.cpu()
         actions = []
         for i, (plan, s) in enumerate(zip(plans, steps, strict=True)):
             if plan.policy == "random":
@@ -127,8 +133,8 @@ def collect(
                 and diagnostics[i]["removed_at"] is None
             ):
                 diagnostics[i]["removed_at"] = length
-        prev_action = torch.as_tensor(np.stack(actions), dtype=torch.float32)
-        is_first = torch.zeros(n, dtype=torch.bool)
+        prev_action = torch.as_tensor(np.stack(actions), dtype=torch.float32, device=device)
+        is_first = torch.zeros(n, dtype=torch.bool, device=device)
     episodes = []
     for i, plan in enumerate(plans):
         frames = len(record["tactile"][i])
@@ -179,6 +185,17 @@ def load_checkpoint(run_dir: str | Path) -> tuple[Config, SelfPriorAgent, dict]:
     return config, agent, checkpoint
 
 
+def _on_device(agent: SelfPriorAgent, device: str) -> SelfPriorAgent:
+    """Moves the agent (and its optimisers' state) to ``device``."""
+    agent.to(device)
+    for optimiser in agent.optimisers.values():
+        for state in optimiser.state.values():
+            for key, value in state.items():
+                if torch.is_tensor(value) and key != "step":
+                    state[key] = value.to(device)
+    return agent
+
+
 def train(
     config: Config,
     run_dir: str | Path,
@@ -215,6 +232,7 @@ def train(
     t = config.training
     if t.threads:
         torch.set_num_threads(t.threads)
+    agent = _on_device(agent, t.device)
     replay = Replay(t.replay_episodes)
     files = sorted((run_dir / "episodes").glob("*.npz"))
     for path in files[: done["episodes"]][-t.replay_episodes :]:
