@@ -334,3 +334,23 @@ def test_a_non_finite_loss_stops_with_a_clear_message(tmp_path) -> None:
     with pytest.raises(NonFiniteLoss, match="self_prior loss is nan.*checkpoint"):
         train(debug(), run, resume=True, progress=False)
     assert (run / "checkpoint.pt").read_bytes() == before
+
+
+class _PreferArmStraight:
+    """A fixed preferred prior: a Gaussian over normalised proprioception at (-1, -1, -1)."""
+
+    def log_prob(self, tactile: torch.Tensor, proprioception: torch.Tensor) -> torch.Tensor:
+        return -0.5 * (proprioception + 1.0).square().sum(-1)
+
+
+def test_a_user_preferred_prior_enters_efe_as_the_extrinsic_term(tmp_path) -> None:
+    config = apply_overrides(debug(), ["efe.extrinsic=1.0", "training.episodes=4"])
+    agent = SelfPriorAgent(config, ENV.observation_spec(), ENV.action_spec(), _PreferArmStraight())
+    rssm = agent.world_model.rssm
+    state = rssm.prior(rssm.initial(8), torch.zeros(8, 3))
+    total, terms = agent.efe(state)
+    _, proprio = agent.world_model.decode(state)
+    torch.testing.assert_close(terms["extrinsic"], 0.5 * (proprio + 1.0).square().sum(-1))
+    torch.testing.assert_close(total, terms["self_prior"] + terms["extrinsic"])
+    run = train(config, tmp_path / "run", progress=False, preferred_prior=_PreferArmStraight())
+    assert (run / "checkpoint.pt").is_file()

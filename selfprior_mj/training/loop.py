@@ -30,8 +30,9 @@ import torch
 from tqdm.auto import tqdm
 
 from selfprior_mj import tasks
-from selfprior_mj.babbling import UniformBabbling
+from selfprior_mj.babbling import SmoothBabbling, UniformBabbling
 from selfprior_mj.config import Config, validate
+from selfprior_mj.efe import PreferredPrior
 from selfprior_mj.provenance import run_record
 from selfprior_mj.training.agent import NonFiniteLoss, SelfPriorAgent
 from selfprior_mj.training.replay import Episode, Replay
@@ -58,6 +59,13 @@ def _plan(config: Config, episodes_done: int, rng: np.random.Generator) -> Episo
     return EpisodePlan(policy, attach)
 
 
+def _babbler(config: Config, env, seed: int):
+    t = config.training
+    if t.babbling == "smooth":
+        return SmoothBabbling(env.action_spec(), seed)
+    return UniformBabbling(env.action_spec(), seed, t.babbling_bias or None)
+
+
 def make_envs(config: Config, seed: int) -> list:
     t = config.training
     return [
@@ -76,8 +84,7 @@ def collect(
     """Runs one episode in every environment at once; returns episodes and diagnostics."""
     t = config.training
     n = len(envs)
-    bias = t.babbling_bias or None
-    babblers = [UniformBabbling(env.action_spec(), int(rng.integers(2**63)), bias) for env in envs]
+    babblers = [_babbler(config, env, int(rng.integers(2**63))) for env in envs]
     for env, plan in zip(envs, plans, strict=True):
         env.task.attach_step = plan.attach_step
     steps = [env.reset() for env in envs]
@@ -172,14 +179,16 @@ def _save_checkpoint(
     os.replace(partial, run_dir / CHECKPOINT)
 
 
-def load_checkpoint(run_dir: str | Path) -> tuple[Config, SelfPriorAgent, dict]:
+def load_checkpoint(
+    run_dir: str | Path, preferred_prior: PreferredPrior | None = None
+) -> tuple[Config, SelfPriorAgent, dict]:
     """The run's config, its agent (networks and optimisers restored) and the checkpoint."""
     run_dir = Path(run_dir)
     if not (run_dir / CHECKPOINT).is_file():
         raise FileNotFoundError(f"no {CHECKPOINT} in {run_dir}: nothing to resume or load")
     config = Config.from_dict(json.loads((run_dir / "config.json").read_text()))
     env = tasks.load(config.training.task)
-    agent = SelfPriorAgent(config, env.observation_spec(), env.action_spec())
+    agent = SelfPriorAgent(config, env.observation_spec(), env.action_spec(), preferred_prior)
     checkpoint = torch.load(run_dir / CHECKPOINT, map_location="cpu", weights_only=False)
     agent.load_full_state(checkpoint["agent"])
     return config, agent, checkpoint
@@ -203,13 +212,25 @@ def train(
     resume: bool = False,
     progress: bool = True,
     evaluate_fn=None,
+    preferred_prior: PreferredPrior | None = None,
 ) -> Path:
-    """Trains (or resumes) a run; returns its directory."""
+    """Trains (or resumes) a run; returns its directory.
+
+    Arguments:
+        config: The run's configuration (ignored on resume: the run's own is used).
+        run_dir: Where the run lives.
+        seed: Seed of everything random in the run.
+        resume: Continue the run in ``run_dir`` from its checkpoint.
+        progress: Show a progress bar.
+        evaluate_fn: ``(agent, config, progress) -> dict`` called every ``eval_every`` episodes.
+        preferred_prior: A fixed preferred distribution over observations, for runs with
+            ``efe.extrinsic > 0``.
+    """
     from torch.utils.tensorboard import SummaryWriter
 
     run_dir = Path(run_dir)
     if resume:
-        config, agent, checkpoint = load_checkpoint(run_dir)
+        config, agent, checkpoint = load_checkpoint(run_dir, preferred_prior)
         done = checkpoint["progress"]
         seed = json.loads((run_dir / "run.json").read_text())["seed"]
         rng = np.random.default_rng()
@@ -227,7 +248,7 @@ def train(
         torch.manual_seed(seed)
         rng = np.random.default_rng(seed)
         env = tasks.load(config.training.task)
-        agent = SelfPriorAgent(config, env.observation_spec(), env.action_spec())
+        agent = SelfPriorAgent(config, env.observation_spec(), env.action_spec(), preferred_prior)
         done = {"episodes": 0, "updates": 0, "seconds": 0.0}
     t = config.training
     if t.threads:
