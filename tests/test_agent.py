@@ -197,15 +197,15 @@ def test_the_self_prior_fits_a_toy_density() -> None:
     """Two Gaussian blobs in 2-D: after fitting, points of the blobs are far likelier than points
     between them, and the log-likelihood is near the true entropy bound."""
     torch.manual_seed(0)
-    prior = SelfPrior(SelfPriorConfig(transforms=3, hidden=32, lr=3e-3), features=2)
-    optimiser = torch.optim.AdamW(prior.parameters(), lr=3e-3)
+    prior = SelfPrior(SelfPriorConfig(transforms=3, hidden=32, lr=5e-3), features=2)
+    optimiser = torch.optim.AdamW(prior.parameters(), lr=5e-3)
     centres = torch.tensor([[-2.0, 0.0], [2.0, 0.0]])
 
     def sample(n: int) -> torch.Tensor:
         return centres[torch.randint(2, (n,))] + 0.3 * torch.randn(n, 2)
 
     prior.update_statistics(sample(4096))
-    for _ in range(400):
+    for _ in range(250):
         loss, _ = prior.loss(sample(256), torch.ones(256))
         optimiser.zero_grad()
         loss.backward()
