@@ -156,6 +156,8 @@ class TrainingConfig:
     exploration_noise: float = 0.3
     """Gaussian noise added to the policy's actions."""
     replay_episodes: int = 450
+    pretrain_updates: int = 0
+    """World-model and self-prior updates on the initial episodes before any actor update."""
     updates_per_episode: int = 100
     """Updates after each episode (per batch of ``envs`` episodes: ``updates_per_episode * envs``)."""
     batch: int = 50

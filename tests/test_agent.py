@@ -354,3 +354,19 @@ def test_a_user_preferred_prior_enters_efe_as_the_extrinsic_term(tmp_path) -> No
     torch.testing.assert_close(total, terms["self_prior"] + terms["extrinsic"])
     run = train(config, tmp_path / "run", progress=False, preferred_prior=_PreferArmStraight())
     assert (run / "checkpoint.pt").is_file()
+
+
+def test_pretraining_updates_the_world_model_before_the_actor(tmp_path) -> None:
+    config = apply_overrides(debug(), ["training.episodes=4", "training.pretrain_updates=3"])
+    run = train(config, tmp_path / "run", seed=0, progress=False)
+    progress = torch.load(run / "checkpoint.pt", weights_only=False)["progress"]
+    assert progress["updates"] == 3 + 2  # pretraining, then one batch of 2 regular updates
+    agent = _agent(config)
+    rng = np.random.default_rng(0)
+    replay = Replay(4)
+    for path in sorted((run / "episodes").glob("*.npz")):
+        replay.add(Episode.load(path))
+    actor = [p.clone() for p in agent.actor.parameters()]
+    metrics = agent.update(replay.sample(2, 8, rng), rng, behaviour=False)
+    assert "loss/world_model" in metrics and "loss/actor" not in metrics
+    assert all(torch.equal(a, b) for a, b in zip(actor, agent.actor.parameters(), strict=True))

@@ -157,8 +157,11 @@ class SelfPriorAgent(nn.Module):
         optimiser.step()
         return float(norm)
 
-    def update(self, batch: dict[str, np.ndarray], rng: np.random.Generator) -> dict[str, float]:
-        """One update of every network on a replay batch; returns the logged scalars."""
+    def update(
+        self, batch: dict[str, np.ndarray], rng: np.random.Generator, behaviour: bool = True
+    ) -> dict[str, float]:
+        """One update of every network on a replay batch (``behaviour=False``: the world model
+        and the self-prior only); returns the logged scalars."""
         device = self.proprio_low.device
         data = {
             "tactile": torch.as_tensor(batch["tactile"], device=device),
@@ -205,7 +208,8 @@ class SelfPriorAgent(nn.Module):
             metrics["self_prior/log_prob_clean_episodes"] = float(log_prob[~sticker].mean())
 
         # 3-4. Imagination, utility and actor.
-        metrics.update(self._behaviour(posterior.flatten(), rng))
+        if behaviour:
+            metrics.update(self._behaviour(posterior.flatten(), rng))
         return metrics
 
     def _sticker_weights(self, sticker: Tensor) -> Tensor:

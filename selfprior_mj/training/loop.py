@@ -9,7 +9,8 @@ the episodes it had seen and carries on.
 Schedule (§4.2): ``initial_episodes`` babbling episodes, then each episode is driven by the policy
 with probability ``policy_fraction`` (with exploration noise) or babbles, and has a sticker with
 probability ``sticker_fraction``; after each batch of ``envs`` episodes come
-``updates_per_episode * envs`` updates.
+``updates_per_episode * envs`` updates. With ``pretrain_updates``, the world model and the
+self-prior first train alone on the initial episodes for that many updates.
 
 Evaluation-only quantities (where the hand is, the hand-sticker distance, removal) are logged
 for the experimenter under ``diagnostics/`` and never reach the agent, except in the privileged
@@ -295,7 +296,24 @@ def train(
                             done["episodes"],
                         )
             bar.update(len(episodes))
-            if done["episodes"] >= t.initial_episodes:
+            if done["episodes"] >= t.initial_episodes and done["updates"] < t.pretrain_updates:
+                totals = {}
+                for _ in tqdm(
+                    range(t.pretrain_updates - done["updates"]),
+                    desc="pretraining",
+                    unit="update",
+                    disable=not progress,
+                    leave=False,
+                ):
+                    batch = replay.sample(t.batch, t.length, rng)
+                    for key, value in agent.update(batch, rng, behaviour=False).items():
+                        totals.setdefault(key, []).append(value)
+                    done["updates"] += 1
+                    if done["updates"] % 100 == 0:
+                        for key, values in totals.items():
+                            writer.add_scalar(key, float(np.mean(values)), done["updates"])
+                        totals = {}
+            elif done["episodes"] >= t.initial_episodes:
                 totals: dict[str, list[float]] = {}
                 for _ in range(t.updates_per_episode * len(envs)):
                     batch = replay.sample(t.batch, t.length, rng)
