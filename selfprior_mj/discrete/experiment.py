@@ -83,8 +83,6 @@ class Trace:
     """Per-step record of the scripted run (see ``save`` for the file's fields)."""
 
     n_policies: int
-    n_states: int
-    n_observations: int
     hand: list = field(default_factory=list)
     sticker: list = field(default_factory=list)
     obs: list = field(default_factory=list)
@@ -205,7 +203,7 @@ def run_protocol(
     world = config.world
     agent_seed, probe_seed = np.random.SeedSequence(seed).spawn(2)
     agent = DiscreteAgent(world, config.horizon, config.pseudo_count, seed=agent_seed)
-    trace = Trace(len(agent.policies), world.n_states, world.n_observations)
+    trace = Trace(len(agent.policies))
     env = DiscreteEnvironment(world, hand=config.probe_start_hand)
     snapshots: list[tuple[int, SelfPrior]] = []
     total = config.babbling_steps + config.adaptation_steps

@@ -189,10 +189,25 @@ class SelfPriorAgent(nn.Module):
         metrics.update({f"loss/{k}": v.item() for k, v in terms.items()})
         posterior = posterior.detach()
 
-        # 2. Self-prior (Eq. 15), sticker-episode frames weighted to sticker_fraction.
+        # 2. Self-prior (Eq. 15); skipped when EFE gives it no weight (nothing would use it).
+        if self.config.efe.self_prior > 0:
+            metrics.update(self._update_self_prior(posterior, batch["sticker"]))
+
+        # 3-4. Imagination, utility and actor.
+        if behaviour:
+            metrics.update(self._behaviour(posterior.flatten(), rng))
+        return metrics
+
+    def _update_self_prior(
+        self, posterior: LatentState, sticker_episodes: np.ndarray
+    ) -> dict[str, float]:
+        """Eq. 15 on the batch's embedded observations, sticker-episode frames weighted to
+        ``sticker_fraction``."""
+        device = self.proprio_low.device
+        metrics: dict[str, float] = {}
         with torch.no_grad():
             embedded = self.world_model.rssm.predicted_embedding(posterior)
-        sticker = torch.as_tensor(batch["sticker"], device=device)[:, None].expand(
+        sticker = torch.as_tensor(sticker_episodes, device=device)[:, None].expand(
             embedded.shape[:2]
         )
         weights = self._sticker_weights(sticker.float())
@@ -206,10 +221,6 @@ class SelfPriorAgent(nn.Module):
             metrics["self_prior/log_prob_sticker_episodes"] = float(log_prob[sticker].mean())
         if bool((~sticker).any()):
             metrics["self_prior/log_prob_clean_episodes"] = float(log_prob[~sticker].mean())
-
-        # 3-4. Imagination, utility and actor.
-        if behaviour:
-            metrics.update(self._behaviour(posterior.flatten(), rng))
         return metrics
 
     def _sticker_weights(self, sticker: Tensor) -> Tensor:
