@@ -69,6 +69,10 @@ class RSSMConfig:
     """KL below this many nats per step is not penalised."""
     kl_scale: float = 2.0
     """beta, the weight of the KL term."""
+    proprioception_std: float = 1.0
+    """Standard deviation of the Gaussian likelihood of proprioception, in normalised units
+    ([-1, 1] over each joint's range; one action step is ~0.045 of them). The paper does not give
+    it; 1.0 is the unit variance of Dreamer's decoders."""
     lr: float = 1e-3
     """AdamW learning rate."""
 

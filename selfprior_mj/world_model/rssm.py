@@ -6,7 +6,8 @@ r"""The RSSM of §3.2 (Eq. 13) and Appendix A.2.2, trained by Eq. 14.
   MLPs (one hidden layer of 200, ELU) to a diagonal Gaussian.
 - Likelihood :math:`p_\phi(o_t | h_t, s_t)`: a linear layer maps :math:`[h_t, s_t]` to the
   embedded observation :math:`\hat o_t`, which the decoders turn into tactile and proprioceptive
-  means (unit-variance Gaussians).
+  means: Gaussians of unit variance for touch and of standard deviation ``proprioception_std``
+  for the normalised joint positions (see :class:`~selfprior_mj.config.RSSMConfig`).
 
 Pairing: the action fed with observation :math:`o_t` is :math:`a_{t-1}`, the action that led to
 it (replay stores it that way; zero at an episode's first step, where the state also restarts).
@@ -163,7 +164,8 @@ class WorldModel(nn.Module):
         posterior, prior = self.rssm.observe(embeddings, batch["prev_action"], batch["is_first"])
         tactile, proprioception = self.decode(posterior)
         tactile_nll = 0.5 * (tactile - batch["tactile"]).square().sum((-2, -1))
-        proprio_nll = 0.5 * (proprioception - batch["proprioception"]).square().sum(-1)
+        sigma = self.config.proprioception_std
+        proprio_nll = 0.5 * ((proprioception - batch["proprioception"]) / sigma).square().sum(-1)
         kl = kl_divergence(posterior.distribution, prior.distribution).sum(-1)
         kl_loss = self.config.kl_scale * torch.clamp(kl, min=self.config.free_nats)
         loss = (tactile_nll + proprio_nll + kl_loss).mean()

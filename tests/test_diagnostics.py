@@ -1,0 +1,43 @@
+"""The evaluation-only self-prior diagnostic: frame types and scores (selfprior_mj.evaluation)."""
+
+from __future__ import annotations
+
+import pytest
+from conftest import place_hand
+
+from selfprior_mj import tasks
+from selfprior_mj.config import preset
+from selfprior_mj.evaluation.diagnostics import FRAME_TYPES, _frame_type, self_prior_by_frame_type
+from selfprior_mj.training.agent import SelfPriorAgent
+
+
+@pytest.mark.parametrize(
+    ("hand", "sticker", "expected"),
+    [
+        ((0.070, 0.025, 0.015), None, "clean/no_touch"),  # raised above the skin
+        ((0.070, 0.025, 0.0), None, "clean/touch"),
+        ((0.070, 0.025, 0.015), (0.020, 0.012), "sticker/no_touch"),
+        ((0.070, 0.025, 0.0), (0.020, 0.012), "sticker/touch_elsewhere"),
+        ((0.020, 0.012, 0.005), (0.020, 0.012), "sticker/covering"),  # 5 mm up: both show
+        ((0.0215, 0.012, 0.0), (0.020, 0.012), "sticker/hidden"),  # 1.5 mm off, pressing
+        ((0.0235, 0.012, 0.0), (0.020, 0.012), "sticker/covering"),  # 3.5 mm off: rim shows
+    ],
+)
+def test_frame_types_follow_what_the_skin_shows(hand, sticker, expected) -> None:
+    env = tasks.load("sticker_reach", seed=0)
+    env.reset()
+    place_hand(env.physics, *hand)
+    if sticker is not None:
+        env.task.attach_sticker(env.physics, position=sticker)
+    assert _frame_type(env) == expected
+
+
+def test_every_frame_of_the_episodes_is_scored_once() -> None:
+    config = preset("debug")
+    env = tasks.load("sticker_reach")
+    model = SelfPriorAgent(config, env.observation_spec(), env.action_spec())
+    model.self_prior.update_statistics(model.self_prior.mean[None].repeat(2, 1) + 1.0)
+    result = self_prior_by_frame_type(model, seeds=[0, 1], episode_length=30, attach_step=10)
+    assert set(result) == set(FRAME_TYPES)
+    assert sum(r["frames"] for r in result.values()) == 2 * 31
+    assert sum(result[f"clean/{k}"]["frames"] for k in ("touch", "no_touch")) >= 2 * 10
