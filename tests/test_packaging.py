@@ -37,5 +37,8 @@ def test_the_wheel_contains_bodies_shared_parts_and_tasks(tmp_path: Path) -> Non
         "selfprior_mj/tasks/__init__.py",
         "selfprior_mj/tasks/sticker_reach.py",
     }
+    # ... and every module of the library, so a plain `pip install .` has the whole agent.
+    package = ROOT / "selfprior_mj"
+    expected |= {f"selfprior_mj/{p.relative_to(package)}" for p in package.rglob("*.py")}
     assert expected <= names, sorted(expected - names)
     assert not any(name.startswith(("tasks/", "assets/")) for name in names)
