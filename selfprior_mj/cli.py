@@ -1,13 +1,19 @@
 r"""The ``selfprior-mj`` command (also ``python -m selfprior_mj``).
 
 - ``selfprior-mj doctor``: versions, the chosen ``MUJOCO_GL``, and which offscreen backends render.
-- ``selfprior-mj video``: a random-policy (babbling) episode with a sticker, as an MP4 or GIF.
+- ``selfprior-mj video``: a random-policy (babbling) episode with a sticker, as an MP4 or GIF;
+  with ``--run RUN_DIR``, a trained agent's reaching episode with a live trace of its expected
+  free energy under the frame.
+- ``selfprior-mj evaluate RUN_DIR [RUN_DIR ...]``: the reaching protocol of the paper's Fig. 8
+  (§4.2) over trained runs and evaluation seeds, against a random policy: ``eval.json``,
+  ``episodes.csv``, ``traces.npz`` and the figures (Fig. 8a, Fig. 8b, removal times).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib.metadata
+import math
 import os
 import platform
 import sys
@@ -56,15 +62,39 @@ def doctor(args: argparse.Namespace) -> int:
 
 
 def video(args: argparse.Namespace) -> int:
-    """Renders one babbling episode with a sticker."""
+    """Renders one babbling episode with a sticker, or with ``--run`` a trained agent's
+    reaching episode (evaluation seed ``--seed``) with its EFE traced under the frame."""
     from selfprior_mj import tasks
     from selfprior_mj.babbling import UniformBabbling
     from selfprior_mj.render.video import record_episode
 
     options = {"attach_step": args.attach_step, "episode_length": args.steps}
-    env = tasks.load(args.task, seed=args.seed, **options)
-    policy = UniformBabbling(env.action_spec(), seed=args.seed)
-    summary = record_episode(env, policy, args.out, camera=args.camera, size=args.size)
+    trace = None
+    if args.run is None:
+        env = tasks.load(args.task or "sticker_reach", seed=args.seed, **options)
+        policy = UniformBabbling(env.action_spec(), seed=args.seed)
+        out = args.out or "videos/random_policy.mp4"
+    else:
+        import torch
+
+        from selfprior_mj.evaluation.evaluate import EVAL_SEED_BASE, Agent
+        from selfprior_mj.evaluation.protocol import check_run_dir
+        from selfprior_mj.training.loop import load_checkpoint
+
+        torch.set_num_threads(args.threads)
+        run = check_run_dir(args.run)
+        config, model, _ = load_checkpoint(run)
+        env = tasks.load(
+            args.task or config.training.task, seed=EVAL_SEED_BASE + args.seed, **options
+        )
+        agent = Agent(model)
+        policy = agent.act
+        out = args.out or f"videos/reaching_{run.resolve().name}.mp4"
+
+        def trace() -> float:
+            return agent.expected_free_energy.get("total", math.nan)
+
+    summary = record_episode(env, policy, out, camera=args.camera, size=args.size, trace=trace)
     print(
         f"wrote {summary['path']}: {summary['frames']} frames at {summary['fps']:.0f} fps; "
         f"sticker on at t={summary['sticker_attached_at']}, "
@@ -74,10 +104,82 @@ def video(args: argparse.Namespace) -> int:
     return 0
 
 
+def evaluate(args: argparse.Namespace) -> int:
+    """Runs the Fig. 8 protocol on trained runs and writes its outputs."""
+    import torch
+
+    from selfprior_mj.evaluation.protocol import (
+        ProtocolConfig,
+        check_run_dir,
+        evaluate_runs,
+        write_outputs,
+    )
+
+    runs = [check_run_dir(run) for run in args.runs]  # fail before anything runs
+    torch.set_num_threads(args.threads)
+    if args.seeds < 1:
+        raise ValueError(f"--seeds must be at least 1, got {args.seeds}")
+    config = ProtocolConfig(
+        seeds=tuple(range(args.seeds)),
+        attach_step=args.attach_step,
+        episode_length=args.episode_length,
+        reach_window=args.reach_window or args.episode_length - args.attach_step,
+        random_baseline=not args.no_random,
+        deterministic=not args.stochastic,
+        record_tactile=True,
+    )
+    result = evaluate_runs(runs, config, progress=not args.quiet)
+    paths = write_outputs(result, args.out)
+    print(
+        f"{len(result.runs)} run(s) x {args.seeds} seeds; sticker on at step "
+        f"{config.attach_step}, touch and removal counted within {config.reach_window} steps; "
+        f"{100 * config.confidence:g}% intervals (Wilson for rates, bootstrap for means):"
+    )
+    for policy, summary in result.summary().items():
+        print(_protocol_line(policy, summary))
+    print(f"wrote {', '.join(str(p) for p in paths.values())}")
+    return 0
+
+
+def _interval(stat: dict, scale: float = 1.0, unit: str = "") -> str:
+    if stat.get("mean", stat.get("rate")) is None:
+        return "n/a"
+    value = stat.get("rate", stat.get("mean"))
+    low, high = stat["ci"]
+    return f"{scale * value:.1f}{unit} [{scale * low:.1f}, {scale * high:.1f}]"
+
+
+def _protocol_line(policy: str, s: dict) -> str:
+    line = (
+        f"  {policy:<7} reach {_interval(s['reach_rate'], 100, '%')}  removal "
+        f"{_interval(s['removal_rate'], 100, '%')}  time to removal "
+        f"{_interval(s['time_to_removal'])} (n={s['time_to_removal']['n']})"
+    )
+    if s["efe_before_attach"]["n"]:
+        line += (
+            f"\n          EFE before {_interval(s['efe_before_attach'])}, sticker on "
+            f"{_interval(s['efe_while_attached'])}, after removal "
+            f"{_interval(s['efe_after_removal'])}"
+        )
+    return line
+
+
 def add_video_arguments(parser: argparse.ArgumentParser) -> None:
-    """Options of a babbling-episode video."""
-    parser.add_argument("--task", default="sticker_reach", help="registered task name")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the task and the policy")
+    """Options of an episode video (babbling, or a trained agent with ``--run``)."""
+    parser.add_argument(
+        "--run",
+        metavar="RUN_DIR",
+        help="a trained run: render its agent (with an EFE trace) instead of babbling",
+    )
+    parser.add_argument(
+        "--task", help="registered task name (default: sticker_reach, or the run's task)"
+    )
+    parser.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help="seed of the task and the policy; with --run the evaluation seed",
+    )
     parser.add_argument(
         "--attach-step", type=int, default=100, help="step at which the sticker is attached"
     )
@@ -85,19 +187,61 @@ def add_video_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--camera", default="top", help="MJCF camera: top or oblique")
     parser.add_argument("--size", type=int, default=320, help="camera image side in pixels")
     parser.add_argument(
-        "--out", default="videos/random_policy.mp4", help="output file (.mp4 or .gif)"
+        "--out",
+        help="output file (.mp4 or .gif); default videos/random_policy.mp4, or "
+        "videos/reaching_<run>.mp4 with --run",
     )
+    _add_threads(parser)
+
+
+def _add_threads(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--threads",
+        type=int,
+        default=1,
+        help="torch threads for the agent (default 1: acting one step at a time is fastest so)",
+    )
+
+
+def add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of the Fig. 8 evaluation protocol."""
+    parser.add_argument("runs", nargs="+", metavar="RUN_DIR", help="trained run directories")
+    parser.add_argument("--seeds", type=int, default=16, help="evaluation seeds per run")
+    parser.add_argument(
+        "--attach-step", type=int, default=100, help="step at which the sticker is attached"
+    )
+    parser.add_argument("--episode-length", type=int, default=500, help="steps per episode")
+    parser.add_argument(
+        "--reach-window",
+        type=int,
+        help="steps after attachment in which touch and removal count (default: the rest of "
+        "the episode)",
+    )
+    parser.add_argument("--out", required=True, help="output folder (created if needed)")
+    parser.add_argument("--no-random", action="store_true", help="skip the random baseline")
+    parser.add_argument(
+        "--stochastic", action="store_true", help="sample the agent's actions (default: mean)"
+    )
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_threads(parser)
 
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="selfprior-mj", description=__doc__.splitlines()[0])
     commands = parser.add_subparsers(dest="command", required=True)
     commands.add_parser("doctor", help="report versions and working render backends").set_defaults(
-        run=doctor
+        handler=doctor
     )
-    video_parser = commands.add_parser("video", help="render a babbling episode with a sticker")
+    video_parser = commands.add_parser(
+        "video", help="render a babbling episode with a sticker, or a trained agent's (--run)"
+    )
     add_video_arguments(video_parser)
-    video_parser.set_defaults(run=video)
+    video_parser.set_defaults(handler=video)
+    evaluate_parser = commands.add_parser(
+        "evaluate", help="the reaching protocol of Fig. 8 on trained runs, against random"
+    )
+    add_evaluate_arguments(evaluate_parser)
+    evaluate_parser.set_defaults(handler=evaluate)
     return parser
 
 
@@ -105,8 +249,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``selfprior-mj`` command."""
     args = _parser().parse_args(argv)
     try:
-        return args.run(args)
-    except (backend.RenderingUnavailable, ValueError, KeyError, TypeError) as err:
+        return args.handler(args)
+    except (
+        backend.RenderingUnavailable,
+        FileNotFoundError,
+        ValueError,
+        KeyError,
+        TypeError,
+    ) as err:
         print(f"selfprior-mj {args.command}: error: {err}", file=sys.stderr)
         return 2
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import dm_env
@@ -22,7 +23,17 @@ from selfprior_mj.babbling import UniformBabbling
 from selfprior_mj.training.agent import SelfPriorAgent
 from selfprior_mj.world_model import LatentState
 
-__all__ = ["Agent", "evaluate_policy", "load_agent"]
+__all__ = [
+    "EVAL_SEED_BASE",
+    "Agent",
+    "EpisodeTrace",
+    "agent_policy",
+    "evaluate_policy",
+    "evaluation_env",
+    "load_agent",
+    "random_policy",
+    "run_episode",
+]
 
 EVAL_SEED_BASE = 10**6
 
@@ -79,6 +90,139 @@ def load_agent(path: str | Path, deterministic: bool = True) -> Agent:
     return Agent(model, deterministic)
 
 
+@dataclass
+class EpisodeTrace:
+    """One evaluation episode, step by step; index ``t`` is the observation after ``t`` steps.
+
+    Everything but ``efe`` comes from the task's evaluation-only state
+    (``env.task.info(env.physics)``), never from what the agent saw.
+
+    Attributes:
+        seed: Evaluation seed ``k`` (the environment's seed is ``EVAL_SEED_BASE + k``).
+        attach_step: When the caregiver attaches the sticker (``None``: never).
+        reach_distance: Hand and sticker touch at or below this 3-D centre distance (m).
+        hand: ``(T + 1, 3)`` hand centre ``(u, v, w)`` in grid coordinates (m).
+        sticker: ``(T + 1, 2)`` sticker centre ``(u, v)`` (m), NaN while there is none.
+        attached: ``(T + 1,)`` whether a sticker is on the skin.
+        distance: ``(T + 1,)`` 3-D hand-sticker distance (m), NaN while there is none.
+        on_grid: ``(T + 1,)`` whether the hand centre is over the grid.
+        efe: The policy's expected free energy after it acted on observation ``t``, ``total``
+            and per term, each ``(T + 1,)`` (NaN at the last observation, which no action
+            follows); empty for policies that do not score EFE (the random baseline).
+        tactile: ``(T + 1, along, across)`` uint8 frames (``round(255 * touch)``), or ``None``.
+    """
+
+    seed: int
+    attach_step: int | None
+    reach_distance: float
+    hand: np.ndarray
+    sticker: np.ndarray
+    attached: np.ndarray
+    distance: np.ndarray
+    on_grid: np.ndarray
+    efe: dict[str, np.ndarray] = field(default_factory=dict)
+    tactile: np.ndarray | None = None
+
+    @property
+    def steps(self) -> int:
+        """Steps taken (``T``)."""
+        return len(self.attached) - 1
+
+    def outcome(self, reach_window: int) -> dict:
+        """When the hand first touched the sticker and when it came off, in steps after
+        attachment, counting only ``0 < t - attach_step <= reach_window`` (``None``: never).
+
+        Touch: the 3-D distance is at most :attr:`reach_distance` (or the sticker came off at
+        that step). Removal: the sticker was on at ``t - 1`` and is gone at ``t``.
+        """
+        if self.attach_step is None:
+            return {"reached_at": None, "removed_at": None}
+        since = np.arange(len(self.attached)) - self.attach_step
+        window = (since > 0) & (since <= reach_window)
+        removed = np.zeros_like(self.attached)
+        removed[1:] = self.attached[:-1] & ~self.attached[1:]
+        with np.errstate(invalid="ignore"):
+            touch = (self.distance <= self.reach_distance) | removed
+        return {
+            "reached_at": _first(since, window & touch),
+            "removed_at": _first(since, window & removed),
+        }
+
+
+def _first(since: np.ndarray, mask: np.ndarray) -> int | None:
+    hits = np.flatnonzero(mask)
+    return int(since[hits[0]]) if len(hits) else None
+
+
+def _efe_source(policy: Callable) -> Callable[[], dict[str, float]] | None:
+    """Where a policy keeps its EFE after acting: an :class:`Agent` or its bound ``act``."""
+    owner = (
+        policy if hasattr(policy, "expected_free_energy") else getattr(policy, "__self__", None)
+    )
+    if owner is None or not hasattr(owner, "expected_free_energy"):
+        return None
+    return lambda: owner.expected_free_energy
+
+
+def run_episode(
+    env: dm_env.Environment,
+    policy: Callable[[dm_env.TimeStep], np.ndarray],
+    seed: int = 0,
+    record_tactile: bool = False,
+) -> EpisodeTrace:
+    """Runs one episode from ``reset`` and records it step by step (see :class:`EpisodeTrace`).
+
+    A policy that keeps ``expected_free_energy`` (an :class:`Agent`, or its ``act``) has it read
+    after every action; which terms appear is whatever it reports.
+    """
+    task = env.task
+    efe_of = _efe_source(policy)
+    time_step = env.reset()
+    hand, sticker, attached, distance, on_grid, tactile = [], [], [], [], [], []
+    scores: list[dict[str, float]] = []
+    while True:
+        info = task.info(env.physics)
+        hand.append(info["hand_position"])
+        sticker.append(info["sticker_position"] or (math.nan, math.nan))
+        attached.append(info["sticker_attached"])
+        distance.append(info["hand_to_sticker_distance"])
+        on_grid.append(info["hand_on_grid"])
+        if record_tactile:
+            tactile.append(np.rint(255 * time_step.observation["tactile"]).astype(np.uint8))
+        if time_step.last():
+            break
+        action = policy(time_step)
+        if efe_of is not None:
+            scores.append(dict(efe_of()))
+        time_step = env.step(action)
+    names = dict.fromkeys(name for score in scores for name in score)
+    efe = {
+        name: np.asarray([*(score.get(name, math.nan) for score in scores), math.nan])
+        for name in names
+    }
+    return EpisodeTrace(
+        seed=seed,
+        attach_step=task.attach_step,
+        reach_distance=task.reach_distance(env.physics),
+        hand=np.asarray(hand, dtype=float),
+        sticker=np.asarray(sticker, dtype=float),
+        attached=np.asarray(attached, dtype=bool),
+        distance=np.asarray(distance, dtype=float),
+        on_grid=np.asarray(on_grid, dtype=bool),
+        efe=efe,
+        tactile=np.stack(tactile) if record_tactile else None,
+    )
+
+
+def evaluation_env(
+    task: str = "sticker_reach", k: int = 0, attach_step: int = 100, episode_length: int = 500
+) -> dm_env.Environment:
+    """The environment of evaluation seed ``k`` (env seed ``EVAL_SEED_BASE + k``)."""
+    return tasks.load(
+        task, seed=EVAL_SEED_BASE + k, attach_step=attach_step, episode_length=episode_length
+    )
+
+
 def evaluate_policy(
     make_policy: Callable[[dm_env.Environment, int], Callable[[dm_env.TimeStep], np.ndarray]],
     task: str = "sticker_reach",
@@ -87,41 +231,21 @@ def evaluate_policy(
     episode_length: int = 500,
     reach_window: int = 400,
 ) -> dict:
-    """Runs one evaluation episode per seed; returns per-episode records and rates."""
+    """Runs one evaluation episode per seed; returns per-episode records and rates.
+
+    Each record has ``seed``, ``reached_at``, ``removed_at`` (steps after attachment, see
+    :meth:`EpisodeTrace.outcome`) and ``on_grid`` (fraction of steps ending over the grid).
+    :mod:`selfprior_mj.evaluation.protocol` runs the full protocol of the paper's Fig. 8.
+    """
     records = []
     for k in seeds:
-        env = tasks.load(
-            task, seed=EVAL_SEED_BASE + k, attach_step=attach_step, episode_length=episode_length
-        )
-        policy = make_policy(env, k)
-        time_step = env.reset()
-        reached_at = removed_at = None
-        on_grid = 0
-        while not time_step.last():
-            was_on = env.task.sticker_attached
-            time_step = env.step(policy(time_step))
-            t = env.task.time
-            on_grid += env.task.info(env.physics)["hand_on_grid"]
-            since = t - attach_step
-            distance = env.task.hand_to_sticker_distance(env.physics)
-            in_window = 0 < since <= reach_window
-            if (
-                in_window
-                and reached_at is None
-                and (
-                    (not math.isnan(distance) and distance <= env.task.reach_distance(env.physics))
-                    or (was_on and not env.task.sticker_attached)
-                )
-            ):
-                reached_at = since
-            if in_window and was_on and not env.task.sticker_attached and removed_at is None:
-                removed_at = since
+        env = evaluation_env(task, k, attach_step, episode_length)
+        trace = run_episode(env, make_policy(env, k), seed=k)
         records.append(
             {
                 "seed": k,
-                "reached_at": reached_at,
-                "removed_at": removed_at,
-                "on_grid": on_grid / episode_length,
+                **trace.outcome(reach_window),
+                "on_grid": float(trace.on_grid[1:].sum() / episode_length),
             }
         )
     n = len(records)
@@ -133,11 +257,12 @@ def evaluate_policy(
     }
 
 
-def agent_policy(model: SelfPriorAgent, deterministic: bool = True):
-    """``make_policy`` for :func:`evaluate_policy` from a trained model."""
+def agent_policy(model: SelfPriorAgent, deterministic: bool = True, track_efe: bool = False):
+    """``make_policy`` for :func:`evaluate_policy` from a trained model (``track_efe``: record
+    the agent's EFE at every step, at about four times the cost of acting)."""
 
     def make(env: dm_env.Environment, k: int) -> Callable[[dm_env.TimeStep], np.ndarray]:
-        return Agent(model, deterministic, track_efe=False).act
+        return Agent(model, deterministic, track_efe=track_efe).act
 
     return make
 

@@ -6,6 +6,11 @@ with the hand as a red circle and an attached sticker as a blue circle, both at 
 The grid's ``u`` axis runs to the right and ``v`` upwards, which matches the ``top`` camera
 (image right = world +x = along the forearm, image up = world +y = away from the torso).
 
+:class:`TracePanel` adds a strip under the frame with a live trace of one scalar over the
+episode, the agent's expected free energy in a reaching video (the paper's Fig. 8b, as it
+unfolds): the curve so far, a cursor at the current step, and the sticker's attachment and
+removal as vertical lines. It is drawn with PIL in well under a millisecond.
+
 Render settings are chosen for software GL on a CPU machine: shadows off (they carry no
 information in these views) and offscreen multisampling at 4 samples by default; see
 ``benchmarks/render_speed.py`` for what each costs.
@@ -13,6 +18,7 @@ information in these views) and offscreen multisampling at 4 samples by default;
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Self
 
@@ -23,13 +29,16 @@ from PIL import Image, ImageDraw, ImageFont
 from selfprior_mj.body import InfantPhysics
 from selfprior_mj.render import backend
 
-__all__ = ["FrameRenderer", "TactilePanel"]
+__all__ = ["FrameRenderer", "TactilePanel", "TracePanel"]
 
 _BACKGROUND = (24, 24, 28)
 _SURROUND = (110, 110, 110)
 _HAND = (230, 40, 30)
 _STICKER = (40, 110, 255)
 _TEXT = (235, 235, 235)
+_TRACE = (255, 170, 40)
+_AXES = (90, 90, 96)
+_REMOVED = (60, 200, 90)
 
 
 def _even16(n: int) -> int:
@@ -182,3 +191,68 @@ class FrameRenderer:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+class TracePanel:
+    """A live trace of one value per step (EFE in a reaching video), drawn with PIL.
+
+    The x axis spans the whole episode (``steps``) so the curve grows to the right; the y axis
+    spans the finite values so far (with a little headroom), so it rescales as the trace
+    unfolds. Vertical lines mark events (the sticker's attachment in blue, its removal in
+    green).
+
+    Arguments:
+        width, height: Panel size in pixels (the height rounded up to a multiple of 16, so that
+            frames stacked with it stay H.264-friendly).
+        steps: Last step of the x axis (the episode's length).
+        label: What the trace is, shown with its current value.
+
+    Example:
+        >>> panel = TracePanel(320, 96, steps=100)
+        >>> panel.draw(np.array([3.0, 2.0, np.nan]), attached_at=1).size
+        (320, 96)
+    """
+
+    def __init__(self, width: int, height: int, steps: int, label: str = "EFE (nats)") -> None:
+        self.width, self.height = int(width), _even16(int(height))
+        self.steps = max(1, int(steps))
+        self.label = label
+        self._font = ImageFont.load_default(size=12)
+        self._box = (56, 18, self.width - 10, self.height - 8)  # left, top, right, bottom
+
+    def draw(
+        self,
+        values: np.ndarray,
+        attached_at: int | None = None,
+        removed_at: int | None = None,
+    ) -> Image.Image:
+        """The panel for the trace ``values[0..t]`` (NaN where there is no value yet)."""
+        panel = Image.new("RGB", (self.width, self.height), _BACKGROUND)
+        draw = ImageDraw.Draw(panel)
+        left, top, right, bottom = self._box
+        draw.rectangle(self._box, outline=_AXES)
+        values = np.asarray(values, dtype=float)
+        t = len(values) - 1
+        x = left + (right - left) * np.arange(len(values)) / self.steps
+        for step, colour in ((attached_at, _STICKER), (removed_at, _REMOVED)):
+            if step is not None and step <= t:
+                xs = left + (right - left) * step / self.steps
+                draw.line((xs, top, xs, bottom), fill=colour, width=1)
+        draw.line((x[-1], top, x[-1], bottom), fill=_AXES, width=1)
+        finite = np.isfinite(values)
+        current = values[finite][-1] if finite.any() else math.nan
+        text = f"{self.label}  {current:.2f}" if finite.any() else f"{self.label}  -"
+        draw.text((left, 2), text, fill=_TEXT, font=self._font)
+        if finite.any():
+            low, high = float(values[finite].min()), float(values[finite].max())
+            pad = max(0.05 * (high - low), 1e-3 * max(1.0, abs(high)))
+            low, high = low - pad, high + pad
+            y = bottom - (bottom - top) * (values - low) / (high - low)
+            points = list(zip(x[finite].tolist(), y[finite].tolist(), strict=True))
+            if len(points) > 1:
+                draw.line(points, fill=_TRACE, width=2)
+            else:
+                draw.point(points, fill=_TRACE)
+            draw.text((4, top - 2), f"{high:.4g}", fill=_TEXT, font=self._font)
+            draw.text((4, bottom - 12), f"{low:.4g}", fill=_TEXT, font=self._font)
+        return panel

@@ -1,7 +1,9 @@
-r"""Episode videos: MP4 (H.264 through imageio-ffmpeg) or GIF, written atomically."""
+r"""Episode videos: MP4 (H.264 through imageio-ffmpeg) or GIF, written atomically; a trained
+agent's reaching video can carry a live trace of its expected free energy (Fig. 8b)."""
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Callable
 from pathlib import Path
@@ -13,7 +15,7 @@ import numpy as np
 from dm_control.rl import control
 from tqdm.auto import tqdm
 
-from selfprior_mj.render.frames import FrameRenderer
+from selfprior_mj.render.frames import FrameRenderer, TracePanel
 
 __all__ = ["VideoWriter", "record_episode"]
 
@@ -82,11 +84,22 @@ def record_episode(
     size: int = 320,
     max_steps: int | None = None,
     progress: bool = True,
+    trace: Callable[[], float] | None = None,
+    trace_label: str = "EFE (nats)",
+    trace_height: int = 112,
 ) -> dict:
     """Runs one episode from ``reset`` with ``policy`` and writes its video.
 
+    With ``trace``, a function read right after each action (e.g. the agent's expected free
+    energy, ``lambda: agent.expected_free_energy["total"]``), every frame gets a
+    :class:`~selfprior_mj.render.frames.TracePanel` of ``trace_height`` pixels under the camera
+    view and tactile panel: the live trace of the paper's Fig. 8b, with the sticker's attachment
+    and removal marked. The frame at step ``t`` shows observation ``t`` and the value after the
+    policy acted on it (the last frame, which no action follows, has none).
+
     Returns a summary from the task's evaluation-only state: steps, when the sticker was on,
-    when it came off, and the fraction of steps with the hand over the grid.
+    when it came off, the fraction of steps with the hand over the grid, the frame shape and,
+    with ``trace``, its values.
     """
     fps = 1.0 / env.control_timestep()
     task = env.task
@@ -95,33 +108,44 @@ def record_episode(
     attached_at = 0 if task.sticker_attached else None
     removed_at = None
     on_grid = 0
+    values: list[float] = []
     with (
         FrameRenderer(env.physics, camera=camera, size=size) as frames,
         VideoWriter(path, fps=fps) as video,
     ):
+        panel = TracePanel(frames.width, trace_height, total, trace_label)
         for t in tqdm(range(total + 1), desc=f"rendering {Path(path).name}", disable=not progress):
             info = task.info(env.physics)
             on_grid += info["hand_on_grid"]
+            final = t == total or time_step.last()
+            action = None if final else policy(time_step)
             caption = f"t = {t:4d}   sticker {'on ' if info['sticker_attached'] else 'off'}"
             caption += f"   hand height {1e3 * info['hand_position'][2]:4.1f} mm"
-            video.append(
-                frames.render(
-                    env.physics, time_step.observation["tactile"], task.sticker_attached, caption
-                )
+            frame = frames.render(
+                env.physics, time_step.observation["tactile"], task.sticker_attached, caption
             )
-            if t == total or time_step.last():
+            if trace is not None:
+                values.append(math.nan if final else float(trace()))
+                strip = panel.draw(np.asarray(values), attached_at, removed_at)
+                frame = np.concatenate([frame, np.asarray(strip)], axis=0)
+            video.append(frame)
+            if final:
                 break
             was_on = task.sticker_attached
-            time_step = env.step(policy(time_step))
+            time_step = env.step(action)
             if task.sticker_attached and attached_at is None:
                 attached_at = t + 1
             if was_on and not task.sticker_attached:
                 removed_at = t + 1
-    return {
+    summary = {
         "path": str(path),
         "frames": video.frames,
         "fps": fps,
+        "frame_shape": tuple(frame.shape),
         "sticker_attached_at": attached_at,
         "sticker_removed_at": removed_at,
         "hand_on_grid_fraction": on_grid / video.frames,
     }
+    if trace is not None:
+        summary["trace"] = values
+    return summary

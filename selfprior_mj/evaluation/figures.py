@@ -1,0 +1,232 @@
+r"""Figures of the continuous experiment's evaluation, styled after the paper's Fig. 8 (§4.2).
+
+- :func:`plot_tactile_strip`: Fig. 8a, tactile frames at several times after the sticker goes
+  on, in grey (black = no touch, white = full touch), with the hand as a red circle and the
+  sticker as a blue circle at their grid positions and true radii (the conventions of
+  :class:`selfprior_mj.render.frames.TactilePanel`: ``u`` along the forearm to the right, ``v``
+  across it upwards, the workspace margin drawn in mid-grey around the grid).
+- :func:`plot_efe`: Fig. 8b, the agent's expected free energy over time, mean +- std over all
+  episodes of all runs, aligned at attachment (left) and at removal (right).
+- :func:`plot_removal_times`: when the hand first touched and when it removed the sticker,
+  agent against the random baseline, as fractions of each policy's episodes.
+
+Each takes a :class:`~selfprior_mj.evaluation.protocol.ProtocolResult` and writes one PNG.
+"""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+if TYPE_CHECKING:
+    from selfprior_mj.evaluation.protocol import Episode, ProtocolResult
+
+__all__ = ["plot_efe", "plot_removal_times", "plot_tactile_strip"]
+
+_HAND, _STICKER, _SURROUND = "#e6281e", "#286eff", "#6e6e6e"
+_AGENT, _RANDOM = "tab:orange", "tab:grey"
+
+
+def _save(fig: plt.Figure, path: str | Path) -> Path:
+    path = Path(path)
+    fig.savefig(path, dpi=130, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def _showcase(result: ProtocolResult) -> Episode | None:
+    """The episode Fig. 8a shows: the first agent episode that removed the sticker, else the
+    first that touched it, else the first agent (or random) episode with tactile frames."""
+    pool = [e for e in result.of("agent") + result.of("random") if e.trace.tactile is not None]
+    for key in ("removed", "reached"):
+        chosen = next((e for e in pool if e.policy == "agent" and e.metrics[key]), None)
+        if chosen is not None:
+            return chosen
+    return pool[0] if pool else None
+
+
+def strip_times(episode: Episode, frames: int, reach_window: int) -> list[int]:
+    """Steps after attachment to show: evenly from 0 to removal (the last frame shows the skin
+    without the sticker), or to the end of the reach window when it stayed on."""
+    trace, removed = episode.trace, episode.metrics["time_to_removal"]
+    end = removed if removed is not None else min(reach_window, trace.steps - trace.attach_step)
+    return sorted({int(s) for s in np.rint(np.linspace(0, end, frames))})
+
+
+def plot_tactile_strip(
+    result: ProtocolResult, path: str | Path, frames: int = 6, columns: int = 3
+) -> Path:
+    """Fig. 8a: tactile frames after attachment with hand (red) and sticker (blue) markers."""
+    episode = _showcase(result)
+    geometry = result.geometry
+    if episode is None or not geometry:
+        fig, axis = plt.subplots(figsize=(6, 1.5))
+        axis.axis("off")
+        axis.text(0.5, 0.5, "no tactile frames were recorded", ha="center", va="center")
+        return _save(fig, path)
+    trace = episode.trace
+    times = strip_times(episode, frames, result.config.reach_window)
+    along, across = (1e3 * x for x in geometry["grid_size"])
+    # The hand's centre stays within the workspace margin of the grid: show its whole disk.
+    margin = 1e3 * (geometry["workspace_margin"] + geometry["hand_radius"])
+    rows = -(-len(times) // columns)
+    fig, axes = plt.subplots(
+        rows,
+        columns,
+        figsize=(3.3 * columns, 1.75 * rows + 0.5),
+        squeeze=False,
+        constrained_layout=True,
+    )
+    for axis in axes.flat[len(times) :]:
+        axis.axis("off")
+    for axis, since in zip(axes.flat, times, strict=False):
+        t = trace.attach_step + since
+        axis.set_facecolor(_SURROUND)
+        axis.imshow(
+            trace.tactile[t].T,
+            cmap="gray",
+            vmin=0,
+            vmax=255,
+            origin="lower",
+            extent=(0, along, 0, across),
+            interpolation="nearest",
+        )
+        u, v, w = 1e3 * trace.hand[t]
+        axis.add_patch(
+            plt.Circle((u, v), 1e3 * geometry["hand_radius"], fill=False, color=_HAND, lw=1.2)
+        )
+        if trace.attached[t]:
+            su, sv = 1e3 * trace.sticker[t]
+            radius = 1e3 * geometry["sticker_radius"]
+            axis.add_patch(plt.Circle((su, sv), radius, fill=False, color=_STICKER, lw=1.2))
+        axis.set_xlim(-margin, along + margin)
+        axis.set_ylim(-margin, across + margin)
+        axis.set_aspect("equal")
+        axis.tick_params(labelsize=6)
+        state = "sticker on" if trace.attached[t] else "sticker off"
+        axis.set_title(f"t = {since:+d}  ({state}, hand {w:.1f} mm up)", fontsize=8)
+    removed = episode.metrics["time_to_removal"]
+    who = "agent" if episode.policy == "agent" else "random policy"
+    run = f"{episode.run}, " if episode.run else ""
+    fig.suptitle(
+        f"Tactile frames after the sticker goes on (the paper's Fig. 8a): {who} ({run}eval seed "
+        f"{episode.seed}), "
+        + (f"removed at t = +{removed}" if removed is not None else "not removed"),
+        fontsize=9,
+    )
+    fig.supxlabel("along the forearm u (mm)", fontsize=8)
+    fig.supylabel("across v (mm)", fontsize=8)
+    return _save(fig, path)
+
+
+def _band(axis: plt.Axes, x: np.ndarray, values: np.ndarray, colour: str, label: str) -> None:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # columns with no episode: NaN
+        mean, std = np.nanmean(values, axis=0), np.nanstd(values, axis=0)
+    axis.plot(x, mean, color=colour, lw=1.5, label=label)
+    axis.fill_between(x, mean - std, mean + std, color=colour, alpha=0.25, lw=0)
+
+
+def plot_efe(
+    result: ProtocolResult,
+    path: str | Path,
+    term: str = "total",
+    around_removal: tuple[int, int] = (50, 50),
+) -> Path:
+    """Fig. 8b: the agent's EFE (``term``, default the total) over time, mean +- std over all
+    runs x seeds; left aligned at attachment (t = 0), right at removal (episodes that removed
+    the sticker only), ``around_removal`` steps before and after it."""
+    episodes = [e for e in result.of("agent") if term in e.trace.efe]
+    fig, (left, right) = plt.subplots(
+        1, 2, figsize=(11, 3.6), sharey=True, constrained_layout=True
+    )
+    fig.suptitle(
+        f"Expected free energy over time (the paper's Fig. 8b): mean ± std over "
+        f"{len(episodes)} agent episodes ({len(result.runs)} run(s) × "
+        f"{len(result.config.seeds)} seeds)",
+        fontsize=10,
+    )
+    left.set_title("aligned at attachment", fontsize=9)
+    right.set_title("aligned at removal", fontsize=9)
+    left.set_xlabel("steps since the sticker went on")
+    right.set_xlabel("steps since the sticker came off")
+    left.set_ylabel(f"EFE ({term}, nats)")
+    if not episodes:
+        for axis in (left, right):
+            axis.text(
+                0.5, 0.5, "no EFE recorded", ha="center", va="center", transform=axis.transAxes
+            )
+        return _save(fig, path)
+    attach = result.config.attach_step
+    values = np.stack([e.trace.efe[term] for e in episodes])
+    left.axvspan(0, values.shape[1] - 1 - attach, color=_STICKER, alpha=0.07, lw=0)
+    _band(left, np.arange(values.shape[1]) - attach, values, _AGENT, "agent")
+    left.axvline(0, color=_STICKER, lw=1, ls="--", label="sticker on")
+    before, after = around_removal
+    removed = [e for e in episodes if e.metrics["time_to_removal"] is not None]
+    if removed:
+        window = np.full((len(removed), before + after + 1), np.nan)
+        for row, e in zip(window, removed, strict=True):
+            at = attach + e.metrics["time_to_removal"]
+            lo, hi = max(0, at - before), min(len(e.trace.efe[term]), at + after + 1)
+            row[lo - (at - before) : hi - (at - before)] = e.trace.efe[term][lo:hi]
+        right.axvspan(-before, 0, color=_STICKER, alpha=0.07, lw=0)
+        _band(right, np.arange(-before, after + 1), window, _AGENT, f"agent ({len(removed)})")
+        right.axvline(0, color="tab:green", lw=1, ls="--", label="sticker off")
+        right.legend(fontsize=8, loc="best")
+    else:
+        right.set_xticks([])
+        right.text(
+            0.5,
+            0.5,
+            "no agent episode removed the sticker",
+            ha="center",
+            va="center",
+            transform=right.transAxes,
+        )
+    left.legend(fontsize=8, loc="best")
+    return _save(fig, path)
+
+
+def plot_removal_times(result: ProtocolResult, path: str | Path, bins: int = 20) -> Path:
+    """Histograms of the time to first touch and to removal, agent against the random baseline,
+    each bar a fraction of that policy's episodes (the rest never touched / removed)."""
+    window = result.config.reach_window
+    edges = np.linspace(0, window, bins + 1)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.4), sharey=True, constrained_layout=True)
+    for axis, key, title in zip(
+        axes,
+        ("time_to_touch", "time_to_removal"),
+        ("time to first touch", "time to removal"),
+        strict=True,
+    ):
+        for policy, colour in (("agent", _AGENT), ("random", _RANDOM)):
+            episodes = result.of(policy)
+            if not episodes:
+                continue
+            times = [e.metrics[key] for e in episodes if e.metrics[key] is not None]
+            axis.hist(
+                times,
+                bins=edges,
+                weights=np.full(len(times), 1 / len(episodes)),
+                color=colour,
+                alpha=0.55,
+                label=f"{policy}: {len(times)} of {len(episodes)}",
+            )
+        axis.set_title(title, fontsize=9)
+        axis.set_xlabel("steps after the sticker went on")
+        axis.set_xlim(0, window)
+        axis.legend(fontsize=8)
+    axes[0].set_ylabel("fraction of episodes")
+    fig.suptitle(
+        f"Touch and removal within {window} steps of attachment: agent vs random babbling",
+        fontsize=10,
+    )
+    return _save(fig, path)

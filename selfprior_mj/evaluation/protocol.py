@@ -1,0 +1,554 @@
+r"""The evaluation protocol of the paper's continuous experiment (§4.2, Fig. 8).
+
+Every evaluation episode of the ``sticker_reach`` task starts from a random pose with no sticker.
+At step ``attach_step`` (100) the task's caregiver attaches one at a random place fully on the
+grid, and the episode runs on to ``episode_length`` (500) steps. Evaluation seed ``k`` runs the
+environment seeded ``EVAL_SEED_BASE + k`` (never a training seed), so every policy and every run
+meets the same poses and sticker places.
+
+Per step, :func:`~selfprior_mj.evaluation.evaluate.run_episode` records the agent's expected free
+energy (total and per term, as :class:`~selfprior_mj.evaluation.evaluate.Agent` scores its
+current state; absent for the random policy), the hand position, whether the sticker is on, the
+3-D hand-sticker distance and, optionally, the tactile frame as uint8. Per episode
+(:func:`episode_metrics`):
+
+- **time to first touch**: the first step ``t - attach_step`` in ``(0, reach_window]`` at which
+  the 3-D hand-sticker distance is at most ``env.task.reach_distance`` (the sum of the radii,
+  10 mm), or ``None``;
+- **time to removal**: the step at which the task removed the sticker (the hand stayed in reach
+  for 10 consecutive steps) within the window, or ``None``;
+- **mean EFE** (the agent's total) before attachment, while the sticker is on, and after removal:
+  Fig. 8b's claim is that EFE rises when the sticker goes on and falls back when it comes off.
+
+Aggregates (:func:`aggregate`) pool every run and evaluation seed of a policy. Rates carry
+**Wilson score** intervals; means (times, EFE, the fraction of steps over the grid) carry
+**percentile bootstrap** intervals over episodes (10,000 resamples, seeded), at 95% by default.
+The bootstrap resamples episodes, treating runs x seeds as exchangeable: it does not separate
+the variability between training runs from that between seeds (``per_run`` in ``eval.json``
+shows each run alone). The random baseline (unbiased :class:`~selfprior_mj.babbling.
+UniformBabbling`, as ``random_policy``) runs the same seeds once.
+
+:func:`write_outputs` writes ``eval.json``, ``episodes.csv``, ``traces.npz`` and the figures of
+:mod:`selfprior_mj.evaluation.figures`: Fig. 8a (tactile frames after attachment), Fig. 8b (EFE
+aligned at attachment and at removal) and the histogram of removal times against the baseline.
+
+Example:
+    >>> from selfprior_mj.evaluation.protocol import ProtocolConfig, run_protocol
+    >>> still = lambda env, k: (lambda time_step: [0.0, 0.0, -1.0])  # lowers the hand, stays
+    >>> config = ProtocolConfig(seeds=(0, 1), attach_step=5, episode_length=30, reach_window=25)
+    >>> result = run_protocol({"still": still}, config, progress=False)
+    >>> [(e.policy, e.seed) for e in result.episodes]
+    [('agent', 0), ('agent', 1), ('random', 0), ('random', 1)]
+    >>> sorted(result.summary()["agent"])[:3]
+    ['efe_after_removal', 'efe_before_attach', 'efe_while_attached']
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+import statistics
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import dm_env
+import numpy as np
+from tqdm.auto import tqdm
+
+from selfprior_mj.evaluation.evaluate import (
+    EVAL_SEED_BASE,
+    EpisodeTrace,
+    agent_policy,
+    evaluation_env,
+    random_policy,
+    run_episode,
+)
+
+__all__ = [
+    "Episode",
+    "ProtocolConfig",
+    "ProtocolResult",
+    "aggregate",
+    "bootstrap_interval",
+    "check_run_dir",
+    "episode_metrics",
+    "evaluate_runs",
+    "run_protocol",
+    "wilson_interval",
+    "write_outputs",
+]
+
+MakePolicy = Callable[[dm_env.Environment, int], Callable[[dm_env.TimeStep], np.ndarray]]
+
+INTERVALS = (
+    "rates: Wilson score interval; means (times, EFE, on-grid fraction): percentile bootstrap "
+    "over episodes (runs x seeds pooled)"
+)
+
+
+@dataclass(frozen=True)
+class ProtocolConfig:
+    """The protocol's settings (all of them go into ``eval.json``).
+
+    Arguments:
+        task: Registered task name; ``None`` takes the runs' own (they must agree).
+        seeds: Evaluation seeds ``k`` (environment seed ``EVAL_SEED_BASE + k``).
+        attach_step: Step at which the caregiver attaches the sticker.
+        episode_length: Steps per episode.
+        reach_window: Touch and removal count only within this many steps of attachment.
+        random_baseline: Also run the unbiased random policy on the same seeds.
+        deterministic: The agent acts with its mean action (no exploration noise).
+        record_tactile: Keep every tactile frame (uint8, 2.4 kB a step) for Fig. 8a.
+        confidence: Level of the intervals.
+        bootstrap: Bootstrap resamples.
+    """
+
+    task: str | None = None
+    seeds: tuple[int, ...] = tuple(range(16))
+    attach_step: int = 100
+    episode_length: int = 500
+    reach_window: int = 400
+    random_baseline: bool = True
+    deterministic: bool = True
+    record_tactile: bool = True
+    confidence: float = 0.95
+    bootstrap: int = 10_000
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "seeds", tuple(int(k) for k in self.seeds))
+        if not self.seeds:
+            raise ValueError("the protocol needs at least one evaluation seed")
+        if self.attach_step < 0 or self.attach_step >= self.episode_length:
+            raise ValueError(
+                f"attach_step must lie in [0, episode_length = {self.episode_length}), "
+                f"got {self.attach_step}"
+            )
+        if self.reach_window < 1:
+            raise ValueError(f"reach_window must be at least 1 step, got {self.reach_window}")
+        if not 0 < self.confidence < 1:
+            raise ValueError(f"confidence must lie in (0, 1), got {self.confidence}")
+
+
+@dataclass
+class Episode:
+    """One evaluation episode: which policy (``agent`` or ``random``) and run, the step-by-step
+    trace and the metrics of :func:`episode_metrics`."""
+
+    policy: str
+    run: str | None
+    trace: EpisodeTrace
+    metrics: dict
+
+    @property
+    def seed(self) -> int:
+        return self.trace.seed
+
+
+# -- per episode -----------------------------------------------------------------------------
+
+
+def _mean(values: np.ndarray) -> float | None:
+    finite = values[np.isfinite(values)]
+    return float(finite.mean()) if len(finite) else None
+
+
+def episode_metrics(trace: EpisodeTrace, reach_window: int = 400) -> dict:
+    """The per-episode metrics of the protocol (see the module docstring).
+
+    Returns ``seed``, ``attach_step``, ``sticker`` (``(u, v)`` in m where it went on, or
+    ``None``), ``reached``, ``time_to_touch``, ``removed``, ``time_to_removal`` (steps after
+    attachment or ``None``), ``on_grid`` (fraction of steps ending with the hand over the grid),
+    and ``efe_before_attach``, ``efe_while_attached``, ``efe_after_removal``: the mean total EFE
+    over the observations of each phase (``None`` when the policy scores no EFE or the phase
+    never happens). After removal means from the first observation without the sticker on.
+    """
+    outcome = trace.outcome(reach_window)
+    steps = np.arange(len(trace.attached))
+    attach = trace.attach_step
+    on = np.flatnonzero(trace.attached)
+    sticker = trace.sticker[on[0]].tolist() if len(on) else None
+    before = steps < attach if attach is not None else np.ones_like(trace.attached)
+    off_after = ~trace.attached & (steps > (attach if attach is not None else len(steps)))
+    after = np.zeros_like(trace.attached)
+    if off_after.any():
+        after[np.flatnonzero(off_after)[0] :] = True
+    total = trace.efe.get("total")
+    efe = {
+        name: _mean(total[mask]) if total is not None else None
+        for name, mask in (
+            ("efe_before_attach", before),
+            ("efe_while_attached", trace.attached),
+            ("efe_after_removal", after),
+        )
+    }
+    return {
+        "seed": trace.seed,
+        "env_seed": EVAL_SEED_BASE + trace.seed,
+        "attach_step": attach,
+        "sticker": sticker,
+        "reached": outcome["reached_at"] is not None,
+        "time_to_touch": outcome["reached_at"],
+        "removed": outcome["removed_at"] is not None,
+        "time_to_removal": outcome["removed_at"],
+        "on_grid": float(trace.on_grid[1:].mean()) if trace.steps else 0.0,
+        **efe,
+    }
+
+
+# -- intervals and aggregates ------------------------------------------------------------------
+
+
+def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Wilson score interval of a binomial rate; ``(0, 1)`` when ``n`` is 0.
+
+    Example:
+        >>> [round(x, 3) for x in wilson_interval(3, 10)]
+        [0.108, 0.603]
+    """
+    if n == 0:
+        return 0.0, 1.0
+    z = statistics.NormalDist().inv_cdf(0.5 + confidence / 2)
+    p = successes / n
+    denominator = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / denominator
+    half = z / denominator * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def bootstrap_interval(
+    values: Sequence[float] | np.ndarray,
+    confidence: float = 0.95,
+    resamples: int = 10_000,
+    seed: int = 0,
+) -> tuple[float, float] | None:
+    """Percentile bootstrap interval of the mean (``None`` for no values; a point for one)."""
+    values = np.asarray(values, dtype=float)
+    if len(values) == 0:
+        return None
+    rng = np.random.default_rng(seed)
+    means = values[rng.integers(0, len(values), (resamples, len(values)))].mean(axis=1)
+    low, high = np.quantile(means, [(1 - confidence) / 2, (1 + confidence) / 2])
+    return float(low), float(high)
+
+
+def _rate(flags: list[bool], confidence: float) -> dict:
+    k, n = int(sum(flags)), len(flags)
+    return {
+        "rate": k / n if n else None,
+        "ci": list(wilson_interval(k, n, confidence)),
+        "k": k,
+        "n": n,
+    }
+
+
+def _stat(values: list[float | None], confidence: float, resamples: int) -> dict:
+    finite = [float(v) for v in values if v is not None and math.isfinite(v)]
+    interval = bootstrap_interval(finite, confidence, resamples)
+    return {
+        "mean": float(np.mean(finite)) if finite else None,
+        "median": float(np.median(finite)) if finite else None,
+        "std": float(np.std(finite)) if finite else None,
+        "ci": list(interval) if interval else None,
+        "n": len(finite),
+    }
+
+
+def aggregate(
+    metrics: Sequence[dict],
+    reach_window: int = 400,
+    confidence: float = 0.95,
+    resamples: int = 10_000,
+) -> dict:
+    """Rates and means over episodes, each with its interval (Wilson for rates, percentile
+    bootstrap of the mean otherwise; see the module docstring).
+
+    ``time_to_touch`` and ``time_to_removal`` are over the episodes where it happened;
+    ``time_to_removal_censored`` counts the others as ``reach_window`` (a restricted mean, fair
+    between policies that remove stickers at different rates).
+    """
+
+    def stat(values: list[float | None]) -> dict:
+        return _stat(values, confidence, resamples)
+
+    return {
+        "episodes": len(metrics),
+        "reach_rate": _rate([m["reached"] for m in metrics], confidence),
+        "removal_rate": _rate([m["removed"] for m in metrics], confidence),
+        "time_to_touch": stat([m["time_to_touch"] for m in metrics]),
+        "time_to_removal": stat([m["time_to_removal"] for m in metrics]),
+        "time_to_removal_censored": stat(
+            [m["time_to_removal"] if m["removed"] else reach_window for m in metrics]
+        ),
+        "on_grid": stat([m["on_grid"] for m in metrics]),
+        **{
+            name: stat([m[name] for m in metrics])
+            for name in ("efe_before_attach", "efe_while_attached", "efe_after_removal")
+        },
+    }
+
+
+# -- running ----------------------------------------------------------------------------------
+
+
+@dataclass
+class ProtocolResult:
+    """What :func:`run_protocol` ran: its config, the runs' names and every episode."""
+
+    config: ProtocolConfig
+    task: str
+    runs: list[str]
+    episodes: list[Episode]
+    geometry: dict = field(default_factory=dict)
+    sources: dict[str, str] = field(default_factory=dict)
+
+    def of(self, policy: str, run: str | None = None) -> list[Episode]:
+        """The episodes of ``policy`` (``agent`` or ``random``), of one run if given."""
+        return [e for e in self.episodes if e.policy == policy and (run is None or e.run == run)]
+
+    def summary(self) -> dict:
+        """:func:`aggregate` for each policy (the agent pooled over runs x seeds)."""
+        c = self.config
+        return {
+            policy: aggregate(
+                [e.metrics for e in self.of(policy)], c.reach_window, c.confidence, c.bootstrap
+            )
+            for policy in dict.fromkeys(e.policy for e in self.episodes)
+        }
+
+    def per_run(self) -> dict:
+        """:func:`aggregate` for each run of the agent on its own."""
+        c = self.config
+        return {
+            run: aggregate(
+                [e.metrics for e in self.of("agent", run)],
+                c.reach_window,
+                c.confidence,
+                c.bootstrap,
+            )
+            for run in self.runs
+        }
+
+
+def _geometry(env: dm_env.Environment) -> dict:
+    physics = env.physics
+    grid = physics.tactile_grid
+    return {
+        "grid_size": list(grid.size),
+        "tactile_shape": list(grid.shape),
+        "hand_radius": float(physics.hand_radius),
+        "sticker_radius": float(physics.sticker_radius),
+        "reach_distance": float(env.task.reach_distance(physics)),
+        "workspace_margin": float(env.task.workspace_margin),
+    }
+
+
+def run_protocol(
+    agents: Mapping[str, MakePolicy],
+    config: ProtocolConfig | None = None,
+    progress: bool = True,
+) -> ProtocolResult:
+    """Runs the Fig. 8 protocol (§4.2) for each agent and, if configured, the random baseline.
+
+    Arguments:
+        agents: Run name -> ``make_policy(env, k)`` (as for ``evaluate_policy``); each becomes
+            the ``agent`` policy of that run. A policy whose callable keeps
+            ``expected_free_energy`` (an :class:`~selfprior_mj.evaluation.evaluate.Agent` or
+            its ``act``) has its EFE recorded.
+        config: The protocol's settings (default :class:`ProtocolConfig`; ``config.task``
+            ``None`` means ``sticker_reach``).
+        progress: Show a tqdm bar over all episodes.
+    """
+    config = config or ProtocolConfig()
+    task = config.task or "sticker_reach"
+    jobs = [("agent", name, make) for name, make in agents.items()]
+    if config.random_baseline:
+        jobs.append(("random", None, random_policy))
+    total = len(jobs) * len(config.seeds)
+    episodes, geometry = [], {}
+    with tqdm(total=total, desc="evaluating", unit="episode", disable=not progress) as bar:
+        for policy, run, make in jobs:
+            bar.set_postfix_str(run or policy)
+            for k in config.seeds:
+                env = evaluation_env(task, k, config.attach_step, config.episode_length)
+                geometry = geometry or _geometry(env)
+                trace = run_episode(
+                    env, make(env, k), seed=k, record_tactile=config.record_tactile
+                )
+                episodes.append(
+                    Episode(policy, run, trace, episode_metrics(trace, config.reach_window))
+                )
+                bar.update()
+    return ProtocolResult(config, task, list(agents), episodes, geometry)
+
+
+def _run_names(paths: Sequence[Path]) -> list[str]:
+    names = [p.resolve().name for p in paths]
+    if len(set(names)) < len(names):
+        names = [str(p) for p in paths]
+    if len(set(names)) < len(names):
+        raise ValueError(f"the same run directory is given twice: {[str(p) for p in paths]}")
+    return names
+
+
+def check_run_dir(path: str | Path) -> Path:
+    """``path`` as a ``Path`` if it is a trained run (a directory with a checkpoint), else a
+    ``FileNotFoundError`` that says which of the two it is not."""
+    from selfprior_mj.training.loop import CHECKPOINT
+
+    path = Path(path)
+    if not path.is_dir():
+        what = "is not a directory" if path.exists() else "does not exist"
+        raise FileNotFoundError(f"run directory {path} {what}")
+    if not (path / CHECKPOINT).is_file():
+        raise FileNotFoundError(
+            f"{path} is not a trained run: it has no {CHECKPOINT} (train one with train.py)"
+        )
+    return path
+
+
+def evaluate_runs(
+    run_dirs: Sequence[str | Path],
+    config: ProtocolConfig | None = None,
+    progress: bool = True,
+) -> ProtocolResult:
+    """Loads trained runs (directories written by ``train.py``) and runs :func:`run_protocol`.
+
+    Raises ``FileNotFoundError`` naming a directory that is missing or holds no checkpoint, and
+    ``ValueError`` when the runs were trained on different tasks than ``config.task``.
+    """
+    from selfprior_mj.training.loop import load_checkpoint
+
+    config = config or ProtocolConfig()
+    paths = [check_run_dir(p) for p in run_dirs]
+    if not paths:
+        raise ValueError("give at least one run directory")
+    agents, tasks_of_runs = {}, {}
+    for name, path in zip(_run_names(paths), paths, strict=True):
+        run_config, model, _ = load_checkpoint(path)
+        tasks_of_runs[name] = run_config.training.task
+        agents[name] = agent_policy(model, config.deterministic, track_efe=True)
+    wanted = config.task or next(iter(tasks_of_runs.values()))
+    if any(task != wanted for task in tasks_of_runs.values()):
+        raise ValueError(
+            f"all runs must be evaluated on one task ({wanted}); their tasks: {tasks_of_runs}"
+        )
+    result = run_protocol(agents, dataclasses.replace(config, task=wanted), progress)
+    result.sources = {name: str(path) for name, path in zip(result.runs, paths, strict=True)}
+    return result
+
+
+# -- outputs ----------------------------------------------------------------------------------
+
+
+def _jsonable(value: object) -> object:
+    """NaN and infinities become ``None``; numpy scalars and tuples plain JSON."""
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, (np.floating, float)):
+        return float(value) if math.isfinite(value) else None
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.bool_):
+        return bool(value)
+    return value
+
+
+_CSV_COLUMNS = (
+    "policy",
+    "run",
+    "seed",
+    "env_seed",
+    "attach_step",
+    "sticker_u_mm",
+    "sticker_v_mm",
+    "reached",
+    "time_to_touch",
+    "removed",
+    "time_to_removal",
+    "on_grid",
+    "efe_before_attach",
+    "efe_while_attached",
+    "efe_after_removal",
+)
+
+
+def _csv_row(episode: Episode) -> dict:
+    m = episode.metrics
+    row = {key: m.get(key) for key in _CSV_COLUMNS} | {
+        "policy": episode.policy,
+        "run": episode.run or "",
+    }
+    u, v = m["sticker"] if m["sticker"] is not None else (None, None)
+    row["sticker_u_mm"] = None if u is None else round(1e3 * u, 3)
+    row["sticker_v_mm"] = None if v is None else round(1e3 * v, 3)
+    return {key: "" if value is None else value for key, value in row.items()}
+
+
+def _stacked(episodes: list[Episode]) -> dict[str, np.ndarray]:
+    if not episodes:
+        return {}
+    traces = [e.trace for e in episodes]
+    arrays = {
+        name: np.stack([getattr(t, name) for t in traces])
+        for name in ("hand", "sticker", "attached", "distance", "on_grid")
+    }
+    for term in dict.fromkeys(term for t in traces for term in t.efe):
+        nan = np.full(len(traces[0].attached), np.nan)
+        arrays[f"efe_{term}"] = np.stack([t.efe.get(term, nan) for t in traces])
+    arrays["seed"] = np.array([e.seed for e in episodes])
+    arrays["run"] = np.array([e.run or "" for e in episodes])
+    return arrays
+
+
+def write_outputs(result: ProtocolResult, out_dir: str | Path) -> dict[str, Path]:
+    """Writes the protocol's outputs into ``out_dir`` (created if needed); returns their paths.
+
+    - ``eval.json``: the config, the intervals used, aggregates per policy and per run, and
+      every episode's metrics;
+    - ``episodes.csv``: one row per episode per policy;
+    - ``traces.npz``: the per-step arrays of every episode (``agent_*`` and ``random_*``);
+    - ``fig8a_tactile.png``, ``fig8b_efe.png``, ``removal_times.png``: see
+      :mod:`selfprior_mj.evaluation.figures`.
+    """
+    from selfprior_mj.evaluation import figures
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    c = result.config
+    paths = {
+        "json": out / "eval.json",
+        "csv": out / "episodes.csv",
+        "traces": out / "traces.npz",
+        "fig8a": out / "fig8a_tactile.png",
+        "fig8b": out / "fig8b_efe.png",
+        "removal_times": out / "removal_times.png",
+    }
+    report = {
+        "protocol": "sticker reaching, the paper's continuous experiment (§4.2, Fig. 8)",
+        "config": dataclasses.asdict(c) | {"task": result.task, "eval_seed_base": EVAL_SEED_BASE},
+        "intervals": f"{100 * c.confidence:g}% {INTERVALS}; {c.bootstrap} bootstrap resamples",
+        "runs": result.sources or {name: name for name in result.runs},
+        "geometry": result.geometry,
+        "aggregates": result.summary(),
+        "per_run": result.per_run(),
+        "episodes": [{"policy": e.policy, "run": e.run, **e.metrics} for e in result.episodes],
+        "files": {key: path.name for key, path in paths.items()},
+    }
+    paths["json"].write_text(json.dumps(_jsonable(report), indent=2) + "\n")
+    with paths["csv"].open("w", newline="") as stream:
+        writer = csv.DictWriter(stream, fieldnames=_CSV_COLUMNS)
+        writer.writeheader()
+        writer.writerows(_csv_row(e) for e in result.episodes)
+    arrays = {}
+    for policy in ("agent", "random"):
+        arrays |= {f"{policy}_{k}": v for k, v in _stacked(result.of(policy)).items()}
+    np.savez_compressed(paths["traces"], **arrays)
+    figures.plot_tactile_strip(result, paths["fig8a"])
+    figures.plot_efe(result, paths["fig8b"])
+    figures.plot_removal_times(result, paths["removal_times"])
+    return paths

@@ -1,0 +1,320 @@
+"""The reaching protocol of the paper's Fig. 8 (§4.2): per-episode metrics against scripted
+policies whose outcome is known, intervals, outputs of a tiny trained run, the command line, and
+the reaching video with its live EFE trace."""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import json
+import math
+import shutil
+
+import imageio.v3 as iio
+import numpy as np
+import pytest
+from PIL import Image
+
+from selfprior_mj.cli import main
+from selfprior_mj.config import apply_overrides, preset
+from selfprior_mj.evaluation import load_agent
+from selfprior_mj.evaluation.evaluate import (
+    EVAL_SEED_BASE,
+    evaluate_policy,
+    evaluation_env,
+    random_policy,
+)
+from selfprior_mj.evaluation.protocol import (
+    ProtocolConfig,
+    aggregate,
+    bootstrap_interval,
+    episode_metrics,
+    evaluate_runs,
+    run_protocol,
+    wilson_interval,
+    write_outputs,
+)
+from selfprior_mj.render.frames import FrameRenderer, TracePanel
+from selfprior_mj.render.video import record_episode
+from selfprior_mj.training.loop import train
+
+ATTACH, LENGTH, WINDOW = 45, 80, 35  # the hand is down on the skin 40 steps after reset
+REMOVAL_STEPS = 10
+
+
+def _press_and_stay(env, k):
+    """Lowers the hand onto the skin and keeps it there: it never moves in the plane."""
+    return lambda time_step: np.array([0.0, 0.0, -1.0])
+
+
+class _Greedy:
+    """A privileged scripted reacher: of the 27 actions in {-1, 0, 1}^3 it takes the one that
+    brings the hand closest to the sticker (none before the sticker is on). It reports a fake EFE:
+    50 with no sticker, 50 + the distance in mm with one."""
+
+    CANDIDATES = np.array(list(itertools.product((-1.0, 0.0, 1.0), repeat=3)))
+
+    def __init__(self, env) -> None:
+        self.env = env
+        self.expected_free_energy: dict[str, float] = {}
+
+    def __call__(self, time_step) -> np.ndarray:
+        task, physics = self.env.task, self.env.physics
+        distance = task.hand_to_sticker_distance(physics)
+        total = 50.0 if math.isnan(distance) else 50.0 + 1e3 * distance
+        self.expected_free_energy = {"total": total, "self_prior": 1.0}
+        if not task.sticker_attached:
+            return np.zeros(3)
+        joints, q = physics.controlled_joints, physics.joint_positions()
+        best, best_distance = np.zeros(3), math.inf
+        for action in self.CANDIDATES:
+            physics.set_joint_positions(
+                np.clip(q + joints.step_sizes * action, joints.low, joints.high)
+            )
+            if task.pose_is_valid(physics):
+                d = task.hand_to_sticker_distance(physics)
+                if d < best_distance - 1e-12:
+                    best, best_distance = action, d
+        physics.set_joint_positions(q)
+        return best
+
+
+def _config(**changes) -> ProtocolConfig:
+    base = {"attach_step": ATTACH, "episode_length": LENGTH, "reach_window": WINDOW}
+    return ProtocolConfig(**(base | changes))
+
+
+# -- per-episode metrics against scripted policies -----------------------------------------------
+
+
+def test_a_still_hand_touches_only_a_sticker_that_lands_under_it() -> None:
+    """Where the sticker lands within reach of the resting hand (eval seed 33 of 30-35), the touch
+    comes one step after attachment and removal ten steps after it; elsewhere neither does."""
+    seeds = range(30, 36)
+    result = run_protocol(
+        {"still": _press_and_stay}, _config(seeds=seeds, random_baseline=False), progress=False
+    )
+    assert [e.seed for e in result.episodes] == list(seeds)
+    touched = []
+    for episode in result.episodes:
+        # Independently: replay the episode to attachment and measure the distance there.
+        env = evaluation_env("sticker_reach", episode.seed, ATTACH, LENGTH)
+        env.reset()
+        for _ in range(ATTACH):
+            env.step([0.0, 0.0, -1.0])
+        hand, sticker = env.physics.hand_position(), env.physics.sticker_position()
+        assert hand[2] == pytest.approx(0.0)
+        within = np.hypot(*(hand[:2] - sticker)) <= env.task.reach_distance(env.physics)
+        m = episode.metrics
+        assert m["env_seed"] == EVAL_SEED_BASE + episode.seed
+        assert m["sticker"] == pytest.approx(sticker.tolist())
+        assert m["reached"] == m["removed"] == within
+        assert m["time_to_touch"] == (1 if within else None)
+        assert m["time_to_removal"] == (REMOVAL_STEPS if within else None)
+        assert m["efe_before_attach"] is None and episode.trace.efe == {}
+        trace = episode.trace
+        assert trace.steps == LENGTH and trace.tactile.dtype == np.uint8
+        assert not trace.attached[:ATTACH].any() and trace.attached[ATTACH]
+        assert np.isnan(trace.distance[:ATTACH]).all() and np.isnan(trace.sticker[:ATTACH]).all()
+        touched += [episode.seed] if within else []
+    assert 0 < len(touched) < len(seeds)  # both outcomes are checked (seed 33 touches)
+
+
+def test_a_greedy_reacher_touches_when_an_independent_replay_says_and_removes_ten_steps_on() -> (
+    None
+):
+    seeds = range(4)
+    result = run_protocol(
+        {"greedy": lambda env, k: _Greedy(env)}, _config(seeds=seeds), progress=False
+    )
+    for episode in result.of("agent"):
+        env = evaluation_env("sticker_reach", episode.seed, ATTACH, LENGTH)
+        policy, time_step, expected = _Greedy(env), env.reset(), None
+        while not time_step.last() and expected is None:
+            time_step = env.step(policy(time_step))
+            since = env.task.time - ATTACH
+            distance = env.task.hand_to_sticker_distance(env.physics)
+            if 0 < since <= WINDOW and distance <= env.task.reach_distance(env.physics):
+                expected = since
+        m = episode.metrics
+        assert expected is not None and m["time_to_touch"] == expected
+        assert m["time_to_removal"] == expected + REMOVAL_STEPS - 1  # it stays on the sticker
+        # The fake EFE: 50 without a sticker, more while it is on.
+        assert m["efe_before_attach"] == m["efe_after_removal"] == 50.0
+        assert m["efe_while_attached"] > 50.0
+        efe = episode.trace.efe
+        assert set(efe) == {"total", "self_prior"} and len(efe["total"]) == LENGTH + 1
+        assert np.isnan(efe["total"][-1]) and (efe["self_prior"][:-1] == 1.0).all()
+    assert all(e.trace.efe == {} for e in result.of("random"))
+    summary = result.summary()
+    assert summary["agent"]["removal_rate"]["rate"] == 1.0
+    assert summary["random"]["efe_while_attached"]["n"] == 0
+
+
+def test_episode_metrics_agree_with_evaluate_policy() -> None:
+    """train.py's evaluate_policy and the protocol share one episode loop and one definition."""
+    seeds = range(3)
+    legacy = evaluate_policy(random_policy, "sticker_reach", seeds, 10, 40, 30)
+    assert set(legacy) == {"reach_rate", "removal_rate", "on_grid", "episodes"}
+    result = run_protocol(
+        {},
+        ProtocolConfig(seeds=seeds, attach_step=10, episode_length=40, reach_window=30),
+        progress=False,
+    )
+    for record, episode in zip(legacy["episodes"], result.of("random"), strict=True):
+        assert record["reached_at"] == episode.metrics["time_to_touch"]
+        assert record["removed_at"] == episode.metrics["time_to_removal"]
+        assert record["on_grid"] == pytest.approx(episode.metrics["on_grid"])
+    assert episode_metrics(result.episodes[0].trace, 30) == result.episodes[0].metrics
+
+
+# -- intervals ------------------------------------------------------------------------------------
+
+
+def test_intervals_contain_their_point_estimates() -> None:
+    low, high = wilson_interval(3, 10)
+    assert low == pytest.approx(0.1078, abs=1e-4) and high == pytest.approx(0.6032, abs=1e-4)
+    assert wilson_interval(0, 8)[0] == 0.0 and wilson_interval(8, 8)[1] == 1.0
+    rng = np.random.default_rng(1)
+    values = rng.exponential(30.0, 25)
+    low, high = bootstrap_interval(values)
+    assert low < values.mean() < high
+    assert bootstrap_interval([]) is None and bootstrap_interval([4.0]) == (4.0, 4.0)
+    metrics = [
+        {
+            "reached": bool(r),
+            "time_to_touch": int(t) if r else None,
+            "removed": bool(r and t < 200),
+            "time_to_removal": int(t) + 9 if r and t < 200 else None,
+            "on_grid": float(g),
+            "efe_before_attach": float(e),
+            "efe_while_attached": float(e) + 10,
+            "efe_after_removal": None,
+        }
+        for r, t, g, e in zip(
+            rng.random(20) < 0.6,
+            rng.integers(1, 300, 20),
+            rng.random(20),
+            rng.normal(50, 5, 20),
+            strict=True,
+        )
+    ]
+    summary = aggregate(metrics, reach_window=400)
+    for name, stat in summary.items():
+        if name == "episodes" or stat.get("n") == 0:
+            continue
+        value = stat.get("rate", stat.get("mean"))
+        assert stat["ci"][0] <= value <= stat["ci"][1], name
+    assert summary["efe_after_removal"] == {
+        "mean": None,
+        "median": None,
+        "std": None,
+        "ci": None,
+        "n": 0,
+    }
+    assert summary["time_to_removal_censored"]["n"] == 20
+
+
+# -- a tiny trained run: outputs, command line, video ------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def trained_run(tmp_path_factory):
+    """A debug-preset run of 2 episodes (about a second)."""
+    run = tmp_path_factory.mktemp("runs") / "tiny"
+    train(apply_overrides(preset("debug"), ["training.episodes=2"]), run, seed=0, progress=False)
+    return run
+
+
+def test_runs_pool_into_the_protocols_outputs(trained_run, tmp_path) -> None:
+    second = tmp_path / "tiny2"
+    shutil.copytree(trained_run, second)
+    config = ProtocolConfig(seeds=(0, 1), attach_step=10, episode_length=40, reach_window=30)
+    result = evaluate_runs([trained_run, second], config, progress=False)
+    assert result.runs == ["tiny", "tiny2"] and result.task == "sticker_reach"
+    assert len(result.of("agent")) == 4 and len(result.of("random")) == 2
+    for episode in result.of("agent"):
+        total = episode.trace.efe["total"]
+        assert np.isfinite(total[:-1]).all() and "self_prior" in episode.trace.efe
+        assert episode.metrics["efe_before_attach"] is not None
+    paths = write_outputs(result, tmp_path / "out")
+    report = json.loads(paths["json"].read_text())
+    assert report["config"]["attach_step"] == 10 and report["config"]["seeds"] == [0, 1]
+    assert "Wilson" in report["intervals"] and "bootstrap" in report["intervals"]
+    assert set(report["aggregates"]) == {"agent", "random"}
+    assert set(report["per_run"]) == {"tiny", "tiny2"}
+    assert report["aggregates"]["agent"]["episodes"] == 4 and len(report["episodes"]) == 6
+    rows = list(csv.DictReader(paths["csv"].open()))
+    assert [r["policy"] for r in rows] == ["agent"] * 4 + ["random"] * 2
+    assert [r["run"] for r in rows] == ["tiny", "tiny", "tiny2", "tiny2", "", ""]
+    assert rows[0]["efe_before_attach"] != "" and rows[-1]["efe_before_attach"] == ""
+    # The copy has the same weights: the same episodes, the same metrics.
+    assert rows[0] | {"run": ""} == rows[2] | {"run": ""}
+    traces = np.load(paths["traces"])
+    assert traces["agent_attached"].shape == (4, 41) and traces["random_hand"].shape == (2, 41, 3)
+    assert "agent_efe_total" in traces and "random_efe_total" not in traces
+    for key in ("fig8a", "fig8b", "removal_times"):
+        with Image.open(paths[key]) as image:
+            assert image.format == "PNG" and min(image.size) > 200
+
+
+def test_the_evaluate_command_runs_and_fails_cleanly(trained_run, tmp_path, capsys) -> None:
+    out = tmp_path / "eval"
+    argv = ["evaluate", str(trained_run), "--seeds", "1", "--attach-step", "5"]
+    code = main([*argv, "--episode-length", "20", "--out", str(out), "--quiet", "--no-random"])
+    printed = capsys.readouterr().out
+    assert code == 0 and "agent" in printed and "random" not in printed
+    assert {p.name for p in out.iterdir()} >= {"eval.json", "episodes.csv", "fig8b_efe.png"}
+    assert json.loads((out / "eval.json").read_text())["config"]["reach_window"] == 15
+    missing = tmp_path / "no-such-run"
+    assert main(["evaluate", str(missing), "--out", str(tmp_path / "x")]) == 2
+    assert f"run directory {missing} does not exist" in capsys.readouterr().err
+    assert main(["evaluate", str(tmp_path), "--out", str(tmp_path / "x")]) == 2
+    assert "no checkpoint.pt" in capsys.readouterr().err
+    assert main(["evaluate", str(trained_run), "--seeds", "0", "--out", str(tmp_path / "x")]) == 2
+    assert "--seeds" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+
+
+def test_the_reaching_video_carries_a_live_efe_trace(trained_run, tmp_path) -> None:
+    agent = load_agent(trained_run)
+    env = evaluation_env("sticker_reach", 0, attach_step=5, episode_length=20)
+    path = tmp_path / "reach.mp4"
+    summary = record_episode(
+        env,
+        agent.act,
+        path,
+        size=96,
+        progress=False,
+        trace=lambda: agent.expected_free_energy["total"],
+    )
+    with FrameRenderer(env.physics, size=96) as frames:
+        height, width = frames.height, frames.width
+    assert summary["frame_shape"] == (height + 112, width, 3)
+    video = iio.imread(path, index=None)
+    assert video.shape == (21, height + 112, width, 3)
+    trace = np.array(summary["trace"])
+    assert np.isfinite(trace[:-1]).all() and np.isnan(trace[-1])
+    # The strip under the frame shows the orange curve.
+    strip = video[-1, height:].astype(int)
+    assert (np.abs(strip - [255, 170, 40]).sum(-1) < 60).any()
+    code = main(
+        ["video", "--run", str(trained_run), "--steps", "12", "--attach-step", "4"]
+        + ["--size", "96", "--out", str(tmp_path / "cli.mp4")]
+    )
+    assert code == 0 and iio.imread(tmp_path / "cli.mp4", index=None).shape[1] == height + 112
+    assert main(["video", "--run", str(tmp_path / "nope"), "--out", str(tmp_path / "n.mp4")]) == 2
+
+
+def test_the_trace_panel_draws_the_curve_and_the_events() -> None:
+    panel = TracePanel(320, 100, steps=50)
+    assert panel.height == 112  # a multiple of 16
+    values = np.r_[np.linspace(40.0, 80.0, 30), np.nan]
+    image = np.asarray(panel.draw(values, attached_at=10, removed_at=25)).astype(int)
+
+    def has(colour):
+        return bool((np.abs(image - colour).sum(-1) < 30).any())
+
+    assert has([255, 170, 40]) and has([40, 110, 255]) and has([60, 200, 90])
+    blank = np.asarray(panel.draw(np.array([np.nan]))).astype(int)
+    assert not (np.abs(blank - [255, 170, 40]).sum(-1) < 30).any()
