@@ -370,3 +370,64 @@ def test_pretraining_updates_the_world_model_before_the_actor(tmp_path) -> None:
     metrics = agent.update(replay.sample(2, 8, rng), rng, behaviour=False)
     assert "loss/world_model" in metrics and "loss/actor" not in metrics
     assert all(torch.equal(a, b) for a, b in zip(actor, agent.actor.parameters(), strict=True))
+
+
+# -- the actor-critic on a world whose answer is known -------------------------------------------
+
+
+class _KnownWorld:
+    """A stand-in for the RSSM's prior: the first two features of ``h`` are a point that each
+    action moves by 0.1 a (clipped to [-1, 1]^2), the next two a fixed target; the cost (the
+    privileged head's slot) is 5 x their distance. The best action points at the target."""
+
+    @staticmethod
+    def prior(state, action):
+        from selfprior_mj.world_model import LatentState
+
+        point = (state.h[..., :2] + 0.1 * action[..., :2]).clamp(-1, 1)
+        return LatentState(
+            torch.cat([point, state.h[..., 2:]], -1), state.s, state.mean, state.std
+        )
+
+    @staticmethod
+    def starts(config: Config, n: int, generator: torch.Generator):
+        from selfprior_mj.world_model import LatentState
+
+        h = torch.zeros(n, config.rssm.deterministic)
+        h[:, :4] = torch.rand(n, 4, generator=generator) * 2 - 1
+        z = torch.zeros(n, config.rssm.stochastic)
+        return LatentState(h, z, z, torch.ones_like(z))
+
+
+class _Distance(torch.nn.Module):
+    def forward(self, latent: torch.Tensor) -> torch.Tensor:
+        return 5 * (latent[..., 0:2] - latent[..., 2:4]).norm(dim=-1, keepdim=True)
+
+
+@pytest.mark.parametrize(("gradient", "updates"), [("dynamics", 60), ("reinforce", 300)])
+def test_the_actor_learns_to_approach_a_target_in_a_known_world(gradient, updates) -> None:
+    """Pipeline check of imagination, lambda-returns, utility and both actor gradients, apart
+    from any learned model: after a few updates the actor's action points at the target."""
+    config = apply_overrides(
+        debug(),
+        [
+            "efe.self_prior=0",
+            "efe.privileged_reward=true",
+            f"actor_critic.gradient={gradient}",
+            "actor_critic.start_states=0",
+            "actor_critic.lr=1e-3",
+        ],
+    )
+    agent = _agent(config)
+    agent.privileged_head = agent.efe.privileged_head = _Distance()
+    agent.world_model.rssm.prior = _KnownWorld.prior
+    generator, rng = torch.Generator().manual_seed(0), np.random.default_rng(0)
+    for _ in range(updates):
+        agent._behaviour(_KnownWorld.starts(config, 256, generator), rng)
+    with torch.no_grad():
+        states = _KnownWorld.starts(config, 500, generator)
+        action = agent.actor(agent.features(states), deterministic=True)[:, :2]
+        wanted = states.h[:, 2:4] - states.h[:, :2]
+        cosine = torch.nn.functional.cosine_similarity(action, wanted, dim=-1)
+    far = wanted.norm(dim=-1) > 0.3
+    assert cosine[far].median() > 0.9, float(cosine[far].median())

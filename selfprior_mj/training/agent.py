@@ -35,6 +35,9 @@ from selfprior_mj.world_model import LatentState, WorldModel
 
 __all__ = ["NonFiniteLoss", "SelfPriorAgent"]
 
+_EDGE = 0.999999
+"""Actions are clamped inside (-1, 1) before their log-probability (the tanh's inverse)."""
+
 
 @contextlib.contextmanager
 def _frozen(modules: list[nn.Module]):
@@ -241,7 +244,7 @@ class SelfPriorAgent(nn.Module):
             start = start.index(torch.as_tensor(rng.choice(len(start.h), count, replace=False)))
         dynamics = ac.gradient == "dynamics"
         rssm = self.world_model.rssm
-        states, log_probs = [start], []
+        states, actions, log_probs = [start], [], []
         # Only the actor learns from imagination: the models it imagines with are frozen.
         frozen = [self.world_model, self.self_prior, self.utility_target]
         if self.privileged_head is not None:
@@ -249,11 +252,11 @@ class SelfPriorAgent(nn.Module):
         with _frozen(frozen), torch.set_grad_enabled(dynamics):
             state = start
             for _ in range(ac.horizon):
-                distribution = self.actor.distribution(
-                    self.features(state).detach() if not dynamics else self.features(state)
-                )
+                distribution = self.actor.distribution(self.features(state))
                 action = distribution.rsample() if dynamics else distribution.sample()
-                log_probs.append(distribution.log_prob(action.clamp(-0.999999, 0.999999)))
+                if dynamics:
+                    log_probs.append(distribution.log_prob(action.clamp(-_EDGE, _EDGE)))
+                actions.append(action)
                 state = rssm.prior(state, action)
                 states.append(state)
             trajectory = LatentState.stack(states, dim=0)  # (H + 1, N, ...)
@@ -274,7 +277,11 @@ class SelfPriorAgent(nn.Module):
                 "utility", utility_loss, list(self.utility.parameters())
             )
         }
-        log_prob = torch.stack(log_probs)
+        if dynamics:
+            log_prob = torch.stack(log_probs)
+        else:  # imagined without a graph: score the sampled actions again, with one
+            distribution = self.actor.distribution(features[:-1])
+            log_prob = distribution.log_prob(torch.stack(actions).clamp(-_EDGE, _EDGE))
         entropy = -log_prob.mean()
         if dynamics:  # lower the imagined returns directly, through the model (Dreamer)
             objective = (returns / self.return_scale).mean()
