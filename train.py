@@ -25,21 +25,33 @@ import numpy as np
 import torch
 
 from selfprior_mj import config as configs
+from selfprior_mj.evaluation.diagnostics import self_prior_by_frame_type
 from selfprior_mj.evaluation.evaluate import agent_policy, evaluate_policy, random_policy
+from selfprior_mj.evaluation.protocol import ProtocolConfig, evaluate_runs, write_outputs
 from selfprior_mj.training import NonFiniteLoss, load_checkpoint, train
 
 EVAL_SEEDS = range(16)
 
 
-def _periodic_eval(agent, config, done) -> dict:
-    result = evaluate_policy(
-        agent_policy(agent), config.training.task, range(config.training.eval_episodes)
+def _frame_types(agent, config, seeds) -> dict[str, float]:
+    """Self-prior log-density of babbling frames by what the skin shows (evaluation only)."""
+    if config.efe.self_prior <= 0:
+        return {}
+    result = self_prior_by_frame_type(
+        agent, config.training.task, seeds, babbling_bias=config.training.babbling_bias or None
     )
+    return {f"self_prior/{name}": value["log_prob"] for name, value in result.items()}
+
+
+def _periodic_eval(agent, config, done) -> dict:
+    seeds = range(config.training.eval_episodes)
+    result = evaluate_policy(agent_policy(agent), config.training.task, seeds)
     return {
         "episodes_done": done["episodes"],
         "updates": done["updates"],
         "hours": done["seconds"] / 3600,
         **{k: v for k, v in result.items() if k != "episodes"},
+        **_frame_types(agent, config, seeds),
     }
 
 
@@ -126,6 +138,7 @@ def main(argv: list[str] | None = None) -> int:
         "training_hours": checkpoint["progress"]["seconds"] / 3600,
         "updates": checkpoint["progress"]["updates"],
         "episodes": checkpoint["progress"]["episodes"],
+        "self_prior_by_frame_type": _frame_types(agent, config, seeds),
     }
     (run_dir / "eval.json").write_text(json.dumps(report, indent=2) + "\n")
     print(
@@ -138,6 +151,12 @@ def main(argv: list[str] | None = None) -> int:
     for name in ("trained", "untrained", "random"):
         print(_summary(name, report[name]))
     print(f"wrote {run_dir / 'eval.json'}")
+    for name, value in report["self_prior_by_frame_type"].items():
+        print(f"  {name:<36} {value:8.1f} nats")
+    # The protocol of Fig. 8 on the same seeds: EFE per step, figures, CSV (evaluation/).
+    protocol = evaluate_runs([run_dir], ProtocolConfig(seeds=tuple(seeds)), progress=False)
+    paths = write_outputs(protocol, run_dir / "evaluation")
+    print(f"wrote {', '.join(str(p) for p in paths.values())}")
 
     if not args.no_video:
         from selfprior_mj import tasks
@@ -150,7 +169,14 @@ def main(argv: list[str] | None = None) -> int:
             config.training.task, seed=EVAL_SEED_BASE + seed, attach_step=100, episode_length=500
         )
         path = Path("videos") / f"reaching_{run_dir.name}.mp4"
-        summary = record_episode(env, Agent(agent).act, path, progress=False)
+        actor = Agent(agent)
+        summary = record_episode(
+            env,
+            actor.act,
+            path,
+            progress=False,
+            trace=lambda: actor.expected_free_energy["total"],
+        )
         print(
             f"wrote {path} (eval seed {seed}: sticker on at t={summary['sticker_attached_at']}, "
             f"removed at t={summary['sticker_removed_at']})"

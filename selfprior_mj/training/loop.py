@@ -331,8 +331,11 @@ def train(
                 result = evaluate_fn(agent, config, done)
                 with open(run_dir / "eval.jsonl", "a") as f:
                     f.write(json.dumps(result) + "\n")
-                for key in ("reach_rate", "removal_rate"):
-                    writer.add_scalar(f"eval/{key}", result[key], done["episodes"])
+                for key, value in result.items():
+                    if key not in ("episodes_done", "updates", "hours") and isinstance(
+                        value, (int, float)
+                    ):
+                        writer.add_scalar(f"eval/{key}", value, done["episodes"])
             if since_checkpoint >= t.checkpoint_every or done["episodes"] >= t.episodes:
                 _save_checkpoint(run_dir, agent, done, rng)
                 since_checkpoint = 0
