@@ -221,16 +221,25 @@ def cpu() -> Config:
     Changes from :func:`paper`, each with its reason:
 
     - ``training.envs = 8``, ``episode_length = 250``, ``episodes = 480``, ``initial_episodes =
-      32``: 8 vectorised environments fill the replay faster at no cost (stepping is <1% of the
+      64``: 8 vectorised environments fill the replay faster at no cost (stepping is <1% of the
       time); shorter episodes give more episode starts and sticker events per step.
+    - ``training.pretrain_updates = 4000``: the world model and the self-prior first learn from
+      the 64 babbling episodes alone. Interleaved from the start, the actor trained on a model
+      that did not yet draw the sticker (tactile NLL ~30 nats for the first ~1,500 updates); after
+      5,000 model-only updates the self-prior ranks real frames as §4.2 needs (sticker hidden
+      under the hand +12.6, sticker within reach +5.2, sticker visible with the hand away -15.3,
+      sticker-free frames +21, with or without touch; ``evaluation.diagnostics``).
+    - ``rssm.proprioception_std = 0.05``: with the unit variance of Dreamer's decoders a pose
+      error of one action step costs ~0.001 nats, and the model kept the hand ~1.4 steps
+      (median; ~7-10 mm) off in its posterior and ~2 steps off after 15 imagined steps, too
+      coarse for a 10 mm reach. At 0.05 (one step ~0.45 nats per joint): 0.2-0.4 steps and
+      < 0.9 steps after 15 imagined steps; planning on that model with the privileged cost
+      reaches the sticker in 5 of 8 episodes, against 1 of 4 with unit variance.
     - ``updates_per_episode = 5`` (40 per batch of 8), ``batch = 16``, ``length = 32``: an update at
       the paper's B = 50, L = 50 costs ~10 s here; B x L = 512 frames costs ~0.3 s.
     - ``actor_critic.start_states = 128``: imagination from a random quarter of the batch's
       states; the self-prior costs ~0.14 ms per imagined state on this CPU (zuko's spline
       softmax), so 128 x 15 imagined states are ~0.27 s of a ~0.6 s update.
-    - ``actor_critic.lr = 1e-4`` (actor only; the utility keeps 1e-3): at the paper's 1e-3 the
-      actor's mean ran into the tanh's flat ends within ~100 updates here and every action stuck at
-      a corner of [-1, 1]^3 (measured with the privileged preset). Dreamer uses 8e-5.
     - ``actor_critic.lr = 1e-4`` (actor only; the utility keeps 1e-3): at the paper's 1e-3 the
       actor's mean ran into the tanh's flat ends within ~100 updates here and every action stuck at
       a corner of [-1, 1]^3 (measured with the privileged preset). Dreamer uses 8e-5.
@@ -249,6 +258,7 @@ def cpu() -> Config:
     return dataclasses.replace(
         base,
         preset="cpu",
+        rssm=dataclasses.replace(base.rssm, proprioception_std=0.05),
         actor_critic=dataclasses.replace(
             base.actor_critic, inputs="full", start_states=128, lr=1e-4
         ),
@@ -257,7 +267,8 @@ def cpu() -> Config:
             envs=8,
             episode_length=250,
             episodes=480,
-            initial_episodes=32,
+            initial_episodes=64,
+            pretrain_updates=4000,
             updates_per_episode=5,
             batch=16,
             length=32,
@@ -288,6 +299,7 @@ def debug() -> Config:
             episode_length=40,
             episodes=6,
             initial_episodes=2,
+            pretrain_updates=0,
             updates_per_episode=1,
             batch=4,
             length=8,
@@ -307,6 +319,10 @@ def privileged() -> Config:
         base,
         preset="privileged",
         efe=dataclasses.replace(base.efe, self_prior=0.0, privileged_reward=True),
+        # Without the flow imagination is cheap: every state of the batch starts one (with 128
+        # the actor had not reached after 1,000 updates on a pretrained model; with 512 it
+        # reached 3 of 8 after 500).
+        actor_critic=dataclasses.replace(base.actor_critic, start_states=0),
         training=dataclasses.replace(base.training, sticker_fraction=1.0, episodes=240),
     )
 
