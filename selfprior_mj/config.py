@@ -19,7 +19,11 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
+MODALITIES = ("touch+proprioception", "touch", "proprioception")
+"""What a self-prior can see (``SelfPriorConfig.modalities``)."""
+
 __all__ = [
+    "MODALITIES",
     "PRESETS",
     "ActorCriticConfig",
     "Config",
@@ -89,6 +93,10 @@ class SelfPriorConfig:
     """AdamW learning rate."""
     sticker_fraction: float = 0.05
     """Weight of frames from sticker episodes in its training data (about 5%, §4.2)."""
+    modalities: str = "touch+proprioception"
+    """What the self-prior sees (``WorldModel.self_prior_input``): ``touch+proprioception``, the
+    likelihood's joint embedding (the paper's multimodal self-prior); ``touch`` or
+    ``proprioception`` alone, for the ablation §4.2 argues but does not run."""
 
 
 @dataclass(frozen=True)
@@ -398,6 +406,10 @@ def validate(config: Config) -> None:
         (ac.gradient in ("dynamics", "reinforce"), "actor_critic.gradient: dynamics or reinforce"),
         (0 < ac.discount <= 1 and 0 <= ac.lambda_ <= 1, "discount in (0, 1], lambda_ in [0, 1]"),
         (0 <= config.self_prior.sticker_fraction <= 1, "self_prior.sticker_fraction in [0, 1]"),
+        (
+            config.self_prior.modalities in MODALITIES,
+            f"self_prior.modalities must be one of {', '.join(MODALITIES)}",
+        ),
     ]
     for ok, message in checks:
         if not ok:

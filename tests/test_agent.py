@@ -253,13 +253,13 @@ def test_overrides_parse_and_bad_ones_say_what_is_valid() -> None:
     c = apply_overrides(
         preset("cpu"),
         [
-            "training.episodes=40",
+            "training.episodes=80",
             "efe.information_gain=0.5",
             "training.sticker_attach=(5, 9)",
             "actor_critic.inputs=stochastic",
         ],
     )
-    assert c.training.episodes == 40 and c.efe.information_gain == 0.5
+    assert c.training.episodes == 80 and c.efe.information_gain == 0.5
     assert c.training.sticker_attach == (5, 9) and c.actor_critic.inputs == "stochastic"
     assert Config.from_dict(json.loads(json.dumps(c.to_dict()))) == c
     for bad, message in [
@@ -431,3 +431,41 @@ def test_the_actor_learns_to_approach_a_target_in_a_known_world(gradient, update
         cosine = torch.nn.functional.cosine_similarity(action, wanted, dim=-1)
     far = wanted.norm(dim=-1) > 0.3
     assert cosine[far].median() > 0.9, float(cosine[far].median())
+
+
+@pytest.mark.parametrize("modalities", ["touch+proprioception", "touch", "proprioception"])
+def test_the_self_prior_sees_only_the_modalities_it_is_given(modalities) -> None:
+    """Touch-only (the ablation of §4.2) must not depend on where the decoded hand is, nor
+    proprioception-only on the decoded touch; the multimodal default is the embedding itself."""
+    config = apply_overrides(debug(), [f"self_prior.modalities={modalities}"])
+    agent = _agent(config)
+    wm = agent.world_model
+    state = agent.initial_state(4)
+    state = wm.rssm.prior(state, torch.zeros(4, agent.n_actions))
+    with torch.no_grad():
+        before = wm.self_prior_input(state, modalities)
+        for p in wm.decoder.proprioception.parameters():
+            p.add_(1.0)
+        after_proprio = wm.self_prior_input(state, modalities)
+        for p in wm.decoder.tactile.parameters():
+            p.add_(1.0)
+        after_touch = wm.self_prior_input(state, modalities)
+    assert before.shape == (4, config.encoder.embedding)
+    if modalities == "touch+proprioception":
+        assert torch.equal(before, wm.rssm.predicted_embedding(state))
+    assert torch.equal(before, after_proprio) == (modalities != "proprioception")
+    assert torch.equal(after_proprio, after_touch) == (modalities != "touch")
+    batch = {
+        "tactile": np.zeros((2, 6, 80, 30), np.float32),
+        "proprioception": np.zeros((2, 6, 3), np.float32),
+        "prev_action": np.zeros((2, 6, 3), np.float32),
+        "is_first": np.eye(6, dtype=bool)[[0, 0]],
+        "sticker": np.array([True, False]),
+    }
+    metrics = agent.update(batch, np.random.default_rng(0))
+    assert math.isfinite(metrics["loss/self_prior"]) and math.isfinite(metrics["efe/self_prior"])
+
+
+def test_unknown_self_prior_modalities_say_what_is_valid() -> None:
+    with pytest.raises(ValueError, match="touch\\+proprioception, touch, proprioception"):
+        apply_overrides(debug(), ["self_prior.modalities=vision"])

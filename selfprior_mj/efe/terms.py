@@ -9,7 +9,8 @@ r"""Expected free energy of imagined states, Eq. 6 with the self-prior split out
 Each term is a named component with a weight (``EFEConfig``); a weight of 0 skips its
 computation. The action-entropy term belongs to the policy and is applied in the actor's loss.
 
-- ``self_prior``: :math:`-\log \tilde p_\xi(\hat o)` of the imagined state's embedded observation.
+- ``self_prior``: :math:`-\log \tilde p_\xi(\hat o)` of the imagined state's embedded observation
+  (or of one modality's, ``SelfPriorConfig.modalities``).
 - ``extrinsic``: :math:`-\log \tilde p(o)` under a fixed :class:`PreferredPrior` the user passes,
   evaluated on the decoded observation means.
 - ``information_gain``: :math:`-D_{KL}[q(s | h, \hat o) \| p(s | h)]`, the posterior the model would
@@ -60,6 +61,7 @@ class ExpectedFreeEnergy:
         self_prior: SelfPrior,
         preferred_prior: PreferredPrior | None = None,
         privileged_head: torch.nn.Module | None = None,
+        modalities: str = "touch+proprioception",
     ) -> None:
         if config.extrinsic > 0 and preferred_prior is None:
             raise ValueError("efe.extrinsic > 0 needs a preferred_prior (a fixed distribution)")
@@ -70,6 +72,7 @@ class ExpectedFreeEnergy:
         self.self_prior = self_prior
         self.preferred_prior = preferred_prior
         self.privileged_head = privileged_head
+        self.modalities = modalities
 
     def terms(self, state: LatentState) -> dict[str, Tensor]:
         """Each active term (unweighted), shape of the state's batch dims."""
@@ -77,7 +80,8 @@ class ExpectedFreeEnergy:
         embedding = rssm.predicted_embedding(state)
         terms: dict[str, Tensor] = {}
         if config.self_prior > 0:
-            terms["self_prior"] = -self.self_prior.log_prob(embedding)
+            seen = self.world_model.self_prior_input(state, self.modalities)
+            terms["self_prior"] = -self.self_prior.log_prob(seen)
         if config.extrinsic > 0:
             tactile, proprioception = self.world_model.decoder(embedding)
             terms["extrinsic"] = -self.preferred_prior.log_prob(tactile, proprioception)

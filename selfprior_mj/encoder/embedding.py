@@ -74,12 +74,15 @@ class Encoder(nn.Module):
         )
         self.size = config.embedding
 
-    def forward(self, tactile: Tensor, proprioception: Tensor) -> Tensor:
-        """``tactile (..., U, V)`` in [0, 1], normalised ``proprioception (..., n)`` -> ``(..., E)``."""
+    def embed_touch(self, tactile: Tensor) -> Tensor:
+        """The tactile CNN's embedding alone: ``(..., U, V)`` -> ``(..., E)``."""
         batch = tactile.shape[:-2]
         image = tactile.reshape(-1, 1, *tactile.shape[-2:])
-        touch = self.tactile_out(self.tactile(image)).reshape(*batch, self.size)
-        return touch + self.proprioception(proprioception)
+        return self.tactile_out(self.tactile(image)).reshape(*batch, self.size)
+
+    def forward(self, tactile: Tensor, proprioception: Tensor) -> Tensor:
+        """``tactile (..., U, V)`` in [0, 1], normalised ``proprioception (..., n)`` -> ``(..., E)``."""
+        return self.embed_touch(tactile) + self.proprioception(proprioception)
 
 
 class Decoder(nn.Module):

@@ -84,7 +84,9 @@ def self_prior_by_frame_type(
             proprio = torch.as_tensor(obs["proprioception"], device=device)[None]
             first = torch.tensor([time_step.first()], device=device)
             _, state = model.step(state, prev_action, tactile, proprio, first, deterministic=True)
-            embedded = model.world_model.rssm.predicted_embedding(state)
+            embedded = model.world_model.self_prior_input(
+                state, model.config.self_prior.modalities
+            )
             log_prob = float(model.self_prior.log_prob(embedded)[0])
             scores[_frame_type(env)].append(log_prob)
             if time_step.last():

@@ -102,7 +102,12 @@ class SelfPriorAgent(nn.Module):
             else None
         )
         self.efe = ExpectedFreeEnergy(
-            config.efe, self.world_model, self.self_prior, preferred_prior, self.privileged_head
+            config.efe,
+            self.world_model,
+            self.self_prior,
+            preferred_prior,
+            self.privileged_head,
+            config.self_prior.modalities,
         )
         self.register_buffer("return_scale", torch.tensor(1.0))
         wm_params = list(self.world_model.parameters())
@@ -209,7 +214,9 @@ class SelfPriorAgent(nn.Module):
         device = self.proprio_low.device
         metrics: dict[str, float] = {}
         with torch.no_grad():
-            embedded = self.world_model.rssm.predicted_embedding(posterior)
+            embedded = self.world_model.self_prior_input(
+                posterior, self.config.self_prior.modalities
+            )
         sticker = torch.as_tensor(sticker_episodes, device=device)[:, None].expand(
             embedded.shape[:2]
         )

@@ -158,6 +158,25 @@ class WorldModel(nn.Module):
         """Tactile and (normalised) proprioception means of :math:`p(o | h, s)`."""
         return self.decoder(self.rssm.predicted_embedding(state))
 
+    def self_prior_input(self, state: LatentState, modalities: str) -> Tensor:
+        r"""What the self-prior models for a latent state, the same function on posterior
+        states (training, Eq. 15) and imagined ones (EFE):
+
+        - ``touch+proprioception``: the embedded observation :math:`\hat o_t`, which carries
+          both modalities (the paper's multimodal self-prior);
+        - ``touch`` / ``proprioception``: the encoder's embedding of that modality's decoded
+          mean alone (the ablation of §4.2: a self-prior that cannot see where the hand is).
+        """
+        embedded = self.rssm.predicted_embedding(state)
+        if modalities == "touch+proprioception":
+            return embedded
+        tactile, proprioception = self.decoder(embedded)
+        if modalities == "touch":
+            return self.encoder.embed_touch(tactile)
+        if modalities == "proprioception":
+            return self.encoder.proprioception(proprioception)
+        raise ValueError(f"unknown self-prior modalities {modalities!r}")
+
     def loss(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, Tensor], LatentState]:
         """Eq. 14 on a batch; returns the loss, its named terms and the posterior states."""
         embeddings = self.encoder(batch["tactile"], batch["proprioception"])
