@@ -3,12 +3,20 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 export VENV
 
-.PHONY: setup run test lint bench doctor
+.PHONY: setup run babble test lint bench doctor
 
 setup:
 	scripts/setup.sh
 
+# Train the cpu preset from scratch (runs/cpu-seed0), evaluate it (eval.json, evaluation/ with the
+# Fig. 8 figures) and render its video with the EFE trace into videos/. Run again, it resumes.
+RUN_DIR ?= runs/cpu-seed0
 run: setup
+	if [ -f $(RUN_DIR)/checkpoint.pt ]; then $(PY) train.py --resume $(RUN_DIR); \
+	else $(PY) train.py --run-dir $(RUN_DIR); fi
+
+# A motor-babbling episode with a sticker -> videos/random_policy.mp4 (seconds).
+babble: setup
 	$(PY) -m selfprior_mj video
 
 test: setup
