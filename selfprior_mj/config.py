@@ -112,7 +112,11 @@ class EFEConfig:
     action_entropy: float = 1e-4
     """Entropy temperature of the policy (Table 3)."""
     privileged_reward: bool = False
-    """Pipeline validation only: the cost is the true hand-sticker distance (mm/10)."""
+    """Pipeline validation only: the cost is the true hand-sticker distance in cm while a sticker
+    is on, 0 without one (so removal ends the cost, as it ends the self-prior's surprise). With
+    a constant 5 cm instead, a hand hiding the sticker looked like "no sticker" to the learned
+    head (predicted ~29 mm at a true 0-5 mm, ~17 mm at 10-15 mm) and the actor hovered ~11 mm
+    away, just out of reach."""
 
 
 @dataclass(frozen=True)

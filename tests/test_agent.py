@@ -113,6 +113,22 @@ def test_collected_episodes_pair_each_observation_with_the_action_before_it() ->
         )
 
 
+def test_the_privileged_cost_is_the_distance_while_a_sticker_is_on_and_zero_without() -> None:
+    """Pipeline validation only: cm to the sticker once attached (step 4 here), 0 before."""
+    config = apply_overrides(
+        debug(),
+        ["training.envs=1", "training.episode_length=12", "efe.self_prior=0"]
+        + ["efe.privileged_reward=true"],
+    )
+    agent = _agent(config)
+    envs = make_envs(config, seed=3)
+    (episode,), _ = collect(
+        agent, envs, [EpisodePlan("random", 4)], config, np.random.default_rng(0)
+    )
+    np.testing.assert_array_equal(episode.privileged[:4], 0.0)
+    assert (episode.privileged[4:] > 0).all() and (episode.privileged[4:] < 20).all()
+
+
 def test_replay_sequences_stay_inside_episodes_and_keep_the_pairing() -> None:
     replay, rng = Replay(capacity=3), np.random.default_rng(0)
     for k in range(3):

@@ -16,7 +16,7 @@ computation. The action-entropy term belongs to the policy and is applied in the
 - ``information_gain``: :math:`-D_{KL}[q(s | h, \hat o) \| p(s | h)]`, the posterior the model would
   form from its own predicted observation against its prior.
 - ``privileged`` (pipeline validation only): a learned head's prediction of the true hand-sticker
-  distance in cm.
+  distance in cm while a sticker is on (0 without one).
 """
 
 from __future__ import annotations

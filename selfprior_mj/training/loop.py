@@ -114,7 +114,9 @@ def collect(
             record["prev_action"][i].append(prev_action[i].cpu().numpy().copy())
             info = env.task.info(env.physics)
             distance = info["hand_to_sticker_distance"]
-            record["privileged"][i].append(100.0 * distance if not math.isnan(distance) else 5.0)
+            # Pipeline validation only: the distance in cm while a sticker is on, else 0 (see
+            # EFEConfig.privileged_reward).
+            record["privileged"][i].append(0.0 if math.isnan(distance) else 100.0 * distance)
             diagnostics[i]["on_grid"] += info["hand_on_grid"]
             diagnostics[i]["height"] += info["hand_position"][2]
             if not math.isnan(distance):
