@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 from conftest import place_hand
 
@@ -41,3 +42,24 @@ def test_every_frame_of_the_episodes_is_scored_once() -> None:
     assert set(result) == set(FRAME_TYPES)
     assert sum(r["frames"] for r in result.values()) == 2 * 31
     assert sum(result[f"clean/{k}"]["frames"] for k in ("touch", "no_touch")) >= 2 * 10
+
+
+def test_the_planner_acts_within_bounds_and_needs_a_cost_the_run_has() -> None:
+    from selfprior_mj.evaluation.evaluate import evaluate_policy
+    from selfprior_mj.evaluation.planning import mpc_policy
+
+    config = preset("debug")
+    env = tasks.load("sticker_reach")
+    model = SelfPriorAgent(config, env.observation_spec(), env.action_spec())
+    with pytest.raises(ValueError, match="privileged preset"):
+        mpc_policy(model, cost="privileged")
+    policy = mpc_policy(model, cost="self_prior", sequences=8, horizon=3)(env, 0)
+    time_step = env.reset()
+    for _ in range(3):
+        action = policy(time_step)
+        assert action.shape == (3,) and np.all(np.abs(action) <= 1.0)
+        time_step = env.step(action)
+    result = evaluate_policy(
+        mpc_policy(model, sequences=4, horizon=2), seeds=[0], attach_step=2, episode_length=8
+    )
+    assert len(result["episodes"]) == 1

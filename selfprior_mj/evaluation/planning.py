@@ -1,0 +1,116 @@
+r"""Planning on the learned world model, without the actor: a pipeline diagnostic.
+
+Random-shooting model-predictive control: from the agent's current posterior state, ``sequences``
+action sequences of ``horizon`` steps (half of them constant, half uniform at every step) are
+imagined with the prior's mean, each scored by the summed cost of the states it reaches (the
+self-prior's :math:`-\log \tilde p(\hat o)`, or the privileged distance head of the
+pipeline-validation preset), and the first action of the best is taken.
+
+If this planner reaches the sticker and the trained actor does not, the world model and the cost
+are good enough and the actor-critic is what fails; if the planner fails too, look at the model.
+It is a diagnostic for the experimenter, never the agent of the paper (whose policy is the
+amortised actor of Appendix A.3).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import dm_env
+import numpy as np
+import torch
+from torch import Tensor
+
+from selfprior_mj.training.agent import SelfPriorAgent
+from selfprior_mj.world_model import LatentState
+
+__all__ = ["mpc_policy", "plan_first_action"]
+
+
+def _cost_of(model: SelfPriorAgent, cost: str) -> Callable[[LatentState], Tensor]:
+    if cost == "privileged":
+        if model.privileged_head is None:
+            raise ValueError("cost='privileged' needs a run of the privileged preset")
+        return lambda s: model.privileged_head(torch.cat([s.h, s.s], -1)).squeeze(-1)
+    if cost == "self_prior":
+        modalities = model.config.self_prior.modalities
+        return lambda s: (
+            -model.self_prior.log_prob(model.world_model.self_prior_input(s, modalities))
+        )
+    raise ValueError(f"cost must be 'privileged' or 'self_prior', got {cost!r}")
+
+
+@torch.no_grad()
+def plan_first_action(
+    prior: Callable[[LatentState, Tensor], LatentState],
+    cost: Callable[[LatentState], Tensor],
+    state: LatentState,
+    n_actions: int,
+    sequences: int = 128,
+    horizon: int = 10,
+    generator: torch.Generator | None = None,
+) -> Tensor:
+    """The first action ``(n_actions,)`` of the cheapest imagined sequence from ``state`` (batch 1).
+
+    Example:
+        >>> from selfprior_mj.world_model import LatentState
+        >>> move = lambda s, a: LatentState(s.h + 0.1 * a, s.s, s.mean, s.std)
+        >>> to_target = lambda s: (s.h - torch.tensor([1.0, -1.0])).norm(dim=-1)
+        >>> start = LatentState(torch.zeros(1, 2), torch.zeros(1, 1), torch.zeros(1, 1), torch.ones(1, 1))
+        >>> g = torch.Generator().manual_seed(0)
+        >>> a = plan_first_action(move, to_target, start, 2, generator=g)
+        >>> bool(a[0] > 0.5 and a[1] < -0.5)
+        True
+    """
+    actions = torch.rand(sequences, horizon, n_actions, generator=generator) * 2 - 1
+    half = sequences // 2
+    actions[:half] = actions[:half, :1].expand(-1, horizon, -1)
+    s = LatentState(
+        *(x.expand(sequences, -1) for x in (state.h, state.mean, state.mean, state.std))
+    )
+    total = torch.zeros(sequences)
+    for t in range(horizon):
+        s = prior(s, actions[:, t])
+        s = LatentState(s.h, s.mean, s.mean, s.std)  # the prior's mean: no sampling noise
+        total += cost(s)
+    return actions[total.argmin(), 0]
+
+
+def mpc_policy(
+    model: SelfPriorAgent, cost: str = "self_prior", sequences: int = 128, horizon: int = 10
+):
+    """``make_policy`` for :func:`~selfprior_mj.evaluation.evaluate.evaluate_policy`: the agent
+    filters observations as usual and plans each action on its world model."""
+    model.eval()
+    cost_fn = _cost_of(model, cost)
+
+    def make(env: dm_env.Environment, k: int) -> Callable[[dm_env.TimeStep], np.ndarray]:
+        generator = torch.Generator().manual_seed(k)
+        memory = {"state": model.initial_state(1), "action": torch.zeros(1, model.n_actions)}
+
+        @torch.no_grad()
+        def act(time_step: dm_env.TimeStep) -> np.ndarray:
+            observation = time_step.observation
+            _, state = model.step(
+                memory["state"],
+                memory["action"],
+                torch.as_tensor(observation["tactile"])[None],
+                torch.as_tensor(observation["proprioception"])[None],
+                torch.tensor([time_step.first()]),
+                deterministic=True,
+            )
+            action = plan_first_action(
+                model.world_model.rssm.prior,
+                cost_fn,
+                state,
+                model.n_actions,
+                sequences,
+                horizon,
+                generator,
+            )
+            memory["state"], memory["action"] = state, action[None]
+            return action.numpy().astype(np.float64)
+
+        return act
+
+    return make
