@@ -113,7 +113,6 @@ def evaluate(args: argparse.Namespace) -> int:
     import torch
 
     from selfprior_mj.evaluation.protocol import (
-        ProtocolConfig,
         check_run_dir,
         evaluate_runs,
         write_outputs,
@@ -121,17 +120,7 @@ def evaluate(args: argparse.Namespace) -> int:
 
     runs = [check_run_dir(run) for run in args.runs]  # fail before anything runs
     torch.set_num_threads(args.threads)
-    if args.seeds < 1:
-        raise ValueError(f"--seeds must be at least 1, got {args.seeds}")
-    config = ProtocolConfig(
-        seeds=tuple(range(args.seeds)),
-        attach_step=args.attach_step,
-        episode_length=args.episode_length,
-        reach_window=args.reach_window or args.episode_length - args.attach_step,
-        random_baseline=not args.no_random,
-        deterministic=not args.stochastic,
-        record_tactile=True,
-    )
+    config = _protocol_config(args, args.seeds, "--seeds", record_tactile=True)
     result = evaluate_runs(runs, config, progress=not args.quiet)
     paths = write_outputs(result, args.out)
     print(
@@ -145,22 +134,29 @@ def evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
-def grid(args: argparse.Namespace) -> int:
-    """Runs a seed grid; exit code 1 when a trial of this call failed or was killed."""
+def _protocol_config(args: argparse.Namespace, seeds: int, flag: str, **extra):
+    """The evaluation options shared by ``evaluate`` and ``grid``, as a ``ProtocolConfig``."""
     from selfprior_mj.evaluation.protocol import ProtocolConfig
-    from selfprior_mj.sweep import BackendUnavailable, GridBusy, GridSpec, make_backend
-    from selfprior_mj.sweep.grid import parse_seeds, run_grid
 
-    if args.env_seeds < 1:
-        raise ValueError(f"--env-seeds must be at least 1, got {args.env_seeds}")
-    protocol = ProtocolConfig(
-        seeds=tuple(range(args.env_seeds)),
+    if seeds < 1:
+        raise ValueError(f"{flag} must be at least 1, got {seeds}")
+    return ProtocolConfig(
+        seeds=tuple(range(seeds)),
         attach_step=args.attach_step,
         episode_length=args.episode_length,
         reach_window=args.reach_window or args.episode_length - args.attach_step,
         random_baseline=not args.no_random,
         deterministic=not args.stochastic,
+        **extra,
     )
+
+
+def grid(args: argparse.Namespace) -> int:
+    """Runs a seed grid; exit code 1 when a trial of this call failed or was killed."""
+    from selfprior_mj.sweep import BackendUnavailable, GridBusy, GridSpec, make_backend
+    from selfprior_mj.sweep.grid import parse_seeds, run_grid
+
+    protocol = _protocol_config(args, args.env_seeds, "--env-seeds")
     spec = GridSpec(
         args.out or f"runs/grid-{args.preset}",
         preset=args.preset,
