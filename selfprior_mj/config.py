@@ -73,6 +73,9 @@ class RSSMConfig:
     """KL below this many nats per step is not penalised."""
     kl_scale: float = 2.0
     """beta, the weight of the KL term."""
+    tactile_std: float = 1.0
+    """Standard deviation of the Gaussian likelihood of each taxel (intensities in [0, 1]). The
+    paper does not give it; 1.0 is the unit variance of Dreamer's decoders."""
     proprioception_std: float = 1.0
     """Standard deviation of the Gaussian likelihood of proprioception, in normalised units
     ([-1, 1] over each joint's range; one action step is ~0.045 of them). The paper does not give

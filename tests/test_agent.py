@@ -190,6 +190,26 @@ def test_free_nats_stop_the_kl_gradient_below_three_nats() -> None:
     assert all(g is None or torch.count_nonzero(g) == 0 for g in grads)  # prior only meets the KL
 
 
+def test_likelihood_standard_deviations_scale_each_modality_nll() -> None:
+    """Eq. 14's reconstruction term is a Gaussian NLL: halving a modality's std quadruples it."""
+    batch = {
+        "tactile": torch.rand(2, 4, 80, 30),
+        "proprioception": torch.rand(2, 4, 3) * 2 - 1,
+        "prev_action": torch.zeros(2, 4, 3),
+        "is_first": torch.zeros(2, 4, dtype=torch.bool),
+    }
+    nll = {}
+    for std in (1.0, 0.5):
+        config = apply_overrides(
+            debug(), [f"rssm.tactile_std={std}", f"rssm.proprioception_std={std}"]
+        )
+        torch.manual_seed(0)  # the same posterior samples for both
+        _, terms, _ = _agent(config).world_model.loss(batch)
+        nll[std] = terms
+    for name in ("tactile_nll", "proprioception_nll"):
+        assert nll[0.5][name].item() == pytest.approx(4 * nll[1.0][name].item(), rel=1e-4)
+
+
 def test_lambda_returns_match_a_hand_computation() -> None:
     costs = torch.tensor([1.0, 2.0, 3.0])
     values = torch.tensor([10.0, 20.0, 30.0, 40.0])

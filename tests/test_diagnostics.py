@@ -63,3 +63,31 @@ def test_the_planner_acts_within_bounds_and_needs_a_cost_the_run_has() -> None:
         mpc_policy(model, sequences=4, horizon=2), seeds=[0], attach_step=2, episode_length=8
     )
     assert len(result["episodes"]) == 1
+
+
+def test_the_scripted_reacher_removes_every_evaluation_sticker_quickly() -> None:
+    """The task can be solved: a reacher that reads the true state removes the sticker within
+    40 steps of attachment on each of the 8 first evaluation seeds."""
+    from selfprior_mj.evaluation.evaluate import evaluate_policy, scripted_reach
+
+    result = evaluate_policy(scripted_reach, seeds=range(8), episode_length=160)
+    assert result["removal_rate"] == 1.0
+    assert all(r["removed_at"] <= 40 for r in result["episodes"])
+
+
+def test_the_scripted_reach_diagnostic_scores_every_phase() -> None:
+    from selfprior_mj.evaluation.diagnostics import efe_of_scripted_reach
+
+    config = preset("debug")
+    env = tasks.load("sticker_reach")
+    model = SelfPriorAgent(config, env.observation_spec(), env.action_spec())
+    model.self_prior.update_statistics(model.self_prior.mean[None].repeat(2, 1) + 1.0)
+    result = efe_of_scripted_reach(
+        model, seeds=[0], attach_step=10, episode_length=60, after_steps=5, samples=2
+    )
+    (episode,) = result["episodes"]
+    assert episode["removed_at"] is not None
+    for key in ("before", "attached", "after", "after_never_attached"):
+        assert np.isfinite(episode[key]), key
+    assert np.isfinite(episode["imagined_reach"]) and np.isfinite(episode["imagined_still"])
+    assert result["reach_pays"] in (0.0, 1.0)

@@ -15,6 +15,11 @@ says it shows:
 
 For reaching to emerge, ``sticker/hidden`` (and ``sticker/covering``) must be more familiar than
 ``sticker/no_touch`` and ``sticker/touch_elsewhere``. None of this reaches training.
+
+:func:`efe_of_scripted_reach` asks the same question of whole reaches: what the model's EFE
+says of a scripted reach and removal (:func:`~selfprior_mj.evaluation.evaluate.scripted_reach`)
+as it happens, and in imagination from the moment the sticker appears — whether the model and
+its self-prior give an actor anything to learn from, apart from how well the actor learns.
 """
 
 from __future__ import annotations
@@ -26,10 +31,11 @@ import torch
 
 from selfprior_mj import tasks
 from selfprior_mj.babbling import UniformBabbling
-from selfprior_mj.evaluation.evaluate import EVAL_SEED_BASE
+from selfprior_mj.evaluation.evaluate import EVAL_SEED_BASE, evaluation_env, scripted_reach
 from selfprior_mj.training.agent import SelfPriorAgent
+from selfprior_mj.world_model import LatentState
 
-__all__ = ["FRAME_TYPES", "self_prior_by_frame_type"]
+__all__ = ["FRAME_TYPES", "efe_of_scripted_reach", "self_prior_by_frame_type"]
 
 FRAME_TYPES = (
     "clean/no_touch",
@@ -98,3 +104,115 @@ def self_prior_by_frame_type(
         name: {"log_prob": float(np.mean(v)) if v else float("nan"), "frames": len(v)}
         for name, v in scores.items()
     }
+
+
+def _filter(
+    model: SelfPriorAgent, tactile: np.ndarray, proprioception: np.ndarray, actions: np.ndarray
+) -> tuple[np.ndarray, list[LatentState]]:
+    """Posterior states and EFE totals of one observed episode (``actions[t]`` followed
+    observation ``t``)."""
+    device = model.proprio_low.device
+    state = model.initial_state(1)
+    prev_action = torch.zeros(1, model.n_actions, device=device)
+    totals, states = [], []
+    for t in range(len(tactile)):
+        _, state = model.step(
+            state,
+            prev_action,
+            torch.as_tensor(tactile[t], device=device)[None],
+            torch.as_tensor(proprioception[t], device=device)[None],
+            torch.tensor([t == 0], device=device),
+            deterministic=True,
+        )
+        totals.append(float(model.efe(state)[0][0]))
+        states.append(state)
+        if t < len(actions):
+            prev_action = torch.as_tensor(actions[t], dtype=torch.float32, device=device)[None]
+    return np.asarray(totals), states
+
+
+def _imagined_efe(model: SelfPriorAgent, start: LatentState, actions: np.ndarray, samples: int):
+    """Sum over the steps of the mean imagined EFE of an open-loop action sequence."""
+    state = LatentState(
+        *(getattr(start, k).expand(samples, -1) for k in ("h", "s", "mean", "std"))
+    )
+    total = 0.0
+    for action in actions:
+        a = torch.as_tensor(action, dtype=torch.float32, device=start.h.device)
+        state = model.world_model.rssm.prior(state, a.expand(samples, -1))
+        total += float(model.efe(state)[0].mean())
+    return total
+
+
+@torch.no_grad()
+def efe_of_scripted_reach(
+    model: SelfPriorAgent,
+    task: str = "sticker_reach",
+    seeds: range | list[int] = range(8),
+    attach_step: int = 100,
+    episode_length: int = 300,
+    after_steps: int = 50,
+    samples: int = 16,
+) -> dict:
+    """The model's EFE along scripted reaches and removals (evaluation only).
+
+    Per evaluation seed, the scripted reacher (still before the sticker comes, then straight to
+    it) is filtered by the model and every frame scored by its EFE:
+
+    - ``before`` / ``attached`` / ``after``: mean EFE before attachment, while the sticker is on
+      and over the ``after_steps`` after removal;
+    - ``after_never_attached``: the same frames after removal scored as if no sticker had ever
+      been (the sticker erased from every earlier frame): ``after - after_never_attached`` is
+      what the model's memory keeps of a sticker that is gone (0 for a model that trusts what
+      it feels);
+    - ``imagined_reach`` / ``imagined_still``: from the first frame that shows the sticker,
+      the imagined EFE summed over the actor's horizon for the scripted actions that followed
+      and for keeping still (``samples`` imagined futures each). Reaching pays in the model
+      when ``imagined_reach < imagined_still``.
+    """
+    model.eval()
+    horizon = model.config.actor_critic.horizon
+    episodes = []
+    for k in seeds:
+        env = evaluation_env(task, k, attach_step, episode_length)
+        act = scripted_reach(env, k)
+        time_step = env.reset()
+        tactile, erased, proprio, actions, attached = [], [], [], [], []
+        while True:
+            tactile.append(time_step.observation["tactile"])
+            erased.append(env.physics.tactile(sticker_on=False))
+            proprio.append(time_step.observation["proprioception"])
+            attached.append(env.task.sticker_attached)
+            if time_step.last():
+                break
+            actions.append(act(time_step))
+            time_step = env.step(actions[-1])
+        attached_ = np.asarray(attached)
+        seen, states = _filter(model, np.stack(tactile), np.stack(proprio), np.stack(actions))
+        never, _ = _filter(model, np.stack(erased), np.stack(proprio), np.stack(actions))
+        gone = np.flatnonzero(~attached_ & (np.arange(len(attached_)) > attach_step))
+        removal = int(gone[0]) if len(gone) else None
+        after = slice(removal, removal + after_steps) if removal is not None else slice(0, 0)
+        plan = np.stack(actions[attach_step : attach_step + horizon])
+        episodes.append(
+            {
+                "seed": k,
+                "removed_at": None if removal is None else removal - attach_step,
+                "before": float(seen[:attach_step].mean()),
+                "attached": float(seen[attach_step:removal].mean()),
+                "after": float(seen[after].mean()) if removal is not None else math.nan,
+                "after_never_attached": (
+                    float(never[after].mean()) if removal is not None else math.nan
+                ),
+                "imagined_reach": _imagined_efe(model, states[attach_step], plan, samples),
+                "imagined_still": _imagined_efe(
+                    model, states[attach_step], np.zeros_like(plan), samples
+                ),
+            }
+        )
+    keys = [key for key in episodes[0] if key not in ("seed", "removed_at")]
+    summary = {key: float(np.nanmean([e[key] for e in episodes])) for key in keys}
+    summary["reach_pays"] = float(
+        np.mean([e["imagined_reach"] < e["imagined_still"] for e in episodes])
+    )
+    return {"episodes": episodes, **summary}

@@ -9,6 +9,7 @@ never those of training (training uses ``seed * 1000 + i``; evaluation ``10**6 +
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -33,6 +34,7 @@ __all__ = [
     "load_agent",
     "random_policy",
     "run_episode",
+    "scripted_reach",
 ]
 
 EVAL_SEED_BASE = 10**6
@@ -270,3 +272,38 @@ def agent_policy(model: SelfPriorAgent, deterministic: bool = True, track_efe: b
 def random_policy(env: dm_env.Environment, k: int) -> Callable[[dm_env.TimeStep], np.ndarray]:
     """``make_policy`` for the random baseline: unbiased uniform babbling."""
     return UniformBabbling(env.action_spec(), seed=EVAL_SEED_BASE + k)
+
+
+def scripted_reach(env: dm_env.Environment, k: int) -> Callable[[dm_env.TimeStep], np.ndarray]:
+    """``make_policy`` for a scripted reacher that reads the task's evaluation-only state: still
+    while there is no sticker; with one, each step the action of a lattice (-1, -0.5, 0, 0.5, 1
+    per joint) that brings the hand centre closest to the sticker centre on the skin.
+
+    Evaluation only: an upper bound for the protocol, and the reach that
+    :func:`~selfprior_mj.evaluation.diagnostics.efe_of_scripted_reach` asks a model about.
+    """
+    task, physics = env.task, env.physics
+    joints = physics.controlled_joints
+    lattice = np.array(list(itertools.product((-1.0, -0.5, 0.0, 0.5, 1.0), repeat=len(joints))))
+
+    def act(time_step: dm_env.TimeStep) -> np.ndarray:
+        if not task.sticker_attached:
+            return np.zeros(len(joints))
+        start = physics.joint_positions()
+        su, sv = physics.sticker_position()
+        best, best_distance = np.zeros(len(joints)), math.inf
+        for action in lattice:
+            physics.set_joint_positions(
+                np.clip(start + joints.step_sizes * action, joints.low, joints.high)
+            )
+            if task.pose_is_valid(physics):
+                u, v, w = physics.hand_position()
+                # a hair of effort cost: among equally close poses, the smallest move
+                distance = math.sqrt((u - su) ** 2 + (v - sv) ** 2 + w * w)
+                distance += 1e-4 * float(np.abs(action).sum())
+                if distance < best_distance:
+                    best, best_distance = action, distance
+        physics.set_joint_positions(start)
+        return best
+
+    return act

@@ -6,7 +6,7 @@ r"""The RSSM of §3.2 (Eq. 13) and Appendix A.2.2, trained by Eq. 14.
   MLPs (one hidden layer of 200, ELU) to a diagonal Gaussian.
 - Likelihood :math:`p_\phi(o_t | h_t, s_t)`: a linear layer maps :math:`[h_t, s_t]` to the
   embedded observation :math:`\hat o_t`, which the decoders turn into tactile and proprioceptive
-  means: Gaussians of unit variance for touch and of standard deviation ``proprioception_std``
+  means: Gaussians of standard deviation ``tactile_std`` for each taxel and ``proprioception_std``
   for the normalised joint positions (see :class:`~selfprior_mj.config.RSSMConfig`).
 
 Pairing: the action fed with observation :math:`o_t` is :math:`a_{t-1}`, the action that led to
@@ -182,7 +182,8 @@ class WorldModel(nn.Module):
         embeddings = self.encoder(batch["tactile"], batch["proprioception"])
         posterior, prior = self.rssm.observe(embeddings, batch["prev_action"], batch["is_first"])
         tactile, proprioception = self.decode(posterior)
-        tactile_nll = 0.5 * (tactile - batch["tactile"]).square().sum((-2, -1))
+        tau = self.config.tactile_std
+        tactile_nll = 0.5 * ((tactile - batch["tactile"]) / tau).square().sum((-2, -1))
         sigma = self.config.proprioception_std
         proprio_nll = 0.5 * ((proprioception - batch["proprioception"]) / sigma).square().sum(-1)
         kl = kl_divergence(posterior.distribution, prior.distribution).sum(-1)
