@@ -25,7 +25,7 @@ import numpy as np
 import torch
 
 from selfprior_mj import config as configs
-from selfprior_mj.evaluation.diagnostics import self_prior_by_frame_type
+from selfprior_mj.evaluation.diagnostics import efe_of_scripted_reach, self_prior_by_frame_type
 from selfprior_mj.evaluation.evaluate import agent_policy, evaluate_policy, random_policy
 from selfprior_mj.evaluation.protocol import ProtocolConfig, evaluate_runs, write_outputs
 from selfprior_mj.training import NonFiniteLoss, load_checkpoint, train
@@ -43,6 +43,12 @@ def _frame_types(agent, config, seeds) -> dict[str, float]:
     return {f"self_prior/{name}": value["log_prob"] for name, value in result.items()}
 
 
+def _scripted_reach(agent, config, seeds) -> dict[str, float]:
+    """What the model's EFE says of a scripted reach and removal (evaluation only)."""
+    result = efe_of_scripted_reach(agent, config.training.task, seeds)
+    return {f"scripted_reach/{k}": v for k, v in result.items() if k != "episodes"}
+
+
 def _periodic_eval(agent, config, done) -> dict:
     seeds = range(config.training.eval_episodes)
     result = evaluate_policy(agent_policy(agent), config.training.task, seeds)
@@ -52,6 +58,7 @@ def _periodic_eval(agent, config, done) -> dict:
         "hours": done["seconds"] / 3600,
         **{k: v for k, v in result.items() if k != "episodes"},
         **_frame_types(agent, config, seeds),
+        **_scripted_reach(agent, config, seeds),
     }
 
 
@@ -139,6 +146,7 @@ def main(argv: list[str] | None = None) -> int:
         "updates": checkpoint["progress"]["updates"],
         "episodes": checkpoint["progress"]["episodes"],
         "self_prior_by_frame_type": _frame_types(agent, config, seeds),
+        "efe_of_scripted_reach": efe_of_scripted_reach(agent, config.training.task, seeds[:8]),
     }
     (run_dir / "eval.json").write_text(json.dumps(report, indent=2) + "\n")
     print(
@@ -153,6 +161,12 @@ def main(argv: list[str] | None = None) -> int:
     print(f"wrote {run_dir / 'eval.json'}")
     for name, value in report["self_prior_by_frame_type"].items():
         print(f"  {name:<36} {value:8.1f} nats")
+    scripted = report["efe_of_scripted_reach"]
+    print(
+        "  EFE along a scripted reach: before {before:.1f}, attached {attached:.1f}, after "
+        "removal {after:.1f} (never stickered {after_never_attached:.1f}); reaching pays in "
+        "imagination in {pays:.0%} of episodes".format(**scripted, pays=scripted["reach_pays"])
+    )
     # The protocol of Fig. 8 on the same seeds: EFE per step, figures, CSV (evaluation/).
     protocol = evaluate_runs([run_dir], ProtocolConfig(seeds=tuple(seeds)), progress=False)
     paths = write_outputs(protocol, run_dir / "evaluation")

@@ -96,6 +96,10 @@ class SelfPriorConfig:
     """AdamW learning rate."""
     sticker_fraction: float = 0.05
     """Weight of frames from sticker episodes in its training data (about 5%, §4.2)."""
+    episodes: str = "all"
+    """Which replay episodes it learns from: ``all`` (the paper's text does not restrict them) or
+    ``random``, babbling episodes only, as the authors' later code does: the familiar self stays
+    the one of motor babbling rather than drifting to wherever the policy keeps the hand."""
     modalities: str = "touch+proprioception"
     """What the self-prior sees (``WorldModel.self_prior_input``): ``touch+proprioception``, the
     likelihood's joint embedding (the paper's multimodal self-prior); ``touch`` or
@@ -413,6 +417,7 @@ def validate(config: Config) -> None:
         (ac.gradient in ("dynamics", "reinforce"), "actor_critic.gradient: dynamics or reinforce"),
         (0 < ac.discount <= 1 and 0 <= ac.lambda_ <= 1, "discount in (0, 1], lambda_ in [0, 1]"),
         (0 <= config.self_prior.sticker_fraction <= 1, "self_prior.sticker_fraction in [0, 1]"),
+        (config.self_prior.episodes in ("all", "random"), "self_prior.episodes: all or random"),
         (
             config.self_prior.modalities in MODALITIES,
             f"self_prior.modalities must be one of {', '.join(MODALITIES)}",

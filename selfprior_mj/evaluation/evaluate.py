@@ -277,7 +277,9 @@ def random_policy(env: dm_env.Environment, k: int) -> Callable[[dm_env.TimeStep]
 def scripted_reach(env: dm_env.Environment, k: int) -> Callable[[dm_env.TimeStep], np.ndarray]:
     """``make_policy`` for a scripted reacher that reads the task's evaluation-only state: still
     while there is no sticker; with one, each step the action of a lattice (-1, -0.5, 0, 0.5, 1
-    per joint) that brings the hand centre closest to the sticker centre on the skin.
+    per joint) that brings the hand centre closest to a target over the sticker: just above the
+    touch range while the hand is more than a hand radius away in the skin's plane (so it
+    travels without touching), on the skin once it is over the sticker.
 
     Evaluation only: an upper bound for the protocol, and the reach that
     :func:`~selfprior_mj.evaluation.diagnostics.efe_of_scripted_reach` asks a model about.
@@ -291,6 +293,9 @@ def scripted_reach(env: dm_env.Environment, k: int) -> Callable[[dm_env.TimeStep
             return np.zeros(len(joints))
         start = physics.joint_positions()
         su, sv = physics.sticker_position()
+        u, v, _ = physics.hand_position()
+        over = math.hypot(u - su, v - sv) <= physics.hand_radius
+        target_height = 0.0 if over else 1.2 * physics.tactile_grid.touch_range
         best, best_distance = np.zeros(len(joints)), math.inf
         for action in lattice:
             physics.set_joint_positions(
@@ -299,7 +304,7 @@ def scripted_reach(env: dm_env.Environment, k: int) -> Callable[[dm_env.TimeStep
             if task.pose_is_valid(physics):
                 u, v, w = physics.hand_position()
                 # a hair of effort cost: among equally close poses, the smallest move
-                distance = math.sqrt((u - su) ** 2 + (v - sv) ** 2 + w * w)
+                distance = math.sqrt((u - su) ** 2 + (v - sv) ** 2 + (w - target_height) ** 2)
                 distance += 1e-4 * float(np.abs(action).sum())
                 if distance < best_distance:
                     best, best_distance = action, distance

@@ -4,7 +4,8 @@ One update (``SelfPriorAgent.update``) on a replay batch of B sequences of L ste
 
 1. World model by Eq. 14 (reconstruction + beta * free-nats-clamped KL).
 2. Self-prior by Eq. 15 on the batch's embedded observations :math:`\hat o_t` (posterior states,
-   gradients stopped), frames of sticker episodes weighted to ``sticker_fraction`` of the total.
+   gradients stopped), frames of sticker episodes weighted to ``sticker_fraction`` of the total;
+   with ``self_prior.episodes = "random"`` only the sequences from babbling episodes.
 3. Imagination: from posterior start states, the actor acts for H steps in the prior; each
    imagined state's EFE terms are computed (no gradients).
 4. Utility regresses the lambda-returns of EFE (bootstrapped by a slow copy); the actor lowers
@@ -199,7 +200,19 @@ class SelfPriorAgent(nn.Module):
 
         # 2. Self-prior (Eq. 15); skipped when EFE gives it no weight (nothing would use it).
         if self.config.efe.self_prior > 0:
-            metrics.update(self._update_self_prior(posterior, batch["sticker"]))
+            keep = (
+                batch["random"]
+                if self.config.self_prior.episodes == "random"
+                else np.ones(len(batch["sticker"]), dtype=bool)
+            )
+            if keep.any():
+                idx = torch.as_tensor(np.flatnonzero(keep), device=device)
+                metrics.update(
+                    self._update_self_prior(
+                        LatentState(*(getattr(posterior, k)[idx] for k in ("h", "s", "mean", "std"))),
+                        batch["sticker"][keep],
+                    )
+                )
 
         # 3-4. Imagination, utility and actor.
         if behaviour:

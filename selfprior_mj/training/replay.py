@@ -106,12 +106,13 @@ class Replay:
 
     def sample(self, batch: int, length: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
         """``batch`` sequences of ``length`` steps, each from one episode (uniform over episodes,
-        then over start steps)."""
+        then over start steps), with each sequence's episode kind: ``sticker`` and ``random``
+        (collected by babbling rather than by the policy)."""
         usable = [e for e in self.episodes if len(e) >= length]
         if not usable:
             raise ValueError(f"no episode in replay has {length} steps")
         picks = rng.integers(len(usable), size=batch)
-        tactile, proprio, action, first, sticker, privileged = [], [], [], [], [], []
+        tactile, proprio, action, first, sticker, random, privileged = [], [], [], [], [], [], []
         for pick in picks:
             episode = usable[pick]
             start = int(rng.integers(len(episode) - length + 1))
@@ -123,6 +124,7 @@ class Replay:
             is_first[0] = start == 0
             first.append(is_first)
             sticker.append(episode.sticker)
+            random.append(episode.policy == "random")
             if episode.privileged is not None:
                 privileged.append(episode.privileged[window])
         out = {
@@ -131,6 +133,7 @@ class Replay:
             "prev_action": np.stack(action),
             "is_first": np.stack(first),
             "sticker": np.array(sticker),
+            "random": np.array(random),
         }
         if len(privileged) == batch:
             out["privileged"] = np.stack(privileged)
