@@ -497,6 +497,7 @@ def test_the_self_prior_sees_only_the_modalities_it_is_given(modalities) -> None
         "prev_action": np.zeros((2, 6, 3), np.float32),
         "is_first": np.eye(6, dtype=bool)[[0, 0]],
         "sticker": np.array([True, False]),
+        "random": np.array([True, True]),
     }
     metrics = agent.update(batch, np.random.default_rng(0))
     assert math.isfinite(metrics["loss/self_prior"]) and math.isfinite(metrics["efe/self_prior"])
@@ -505,3 +506,45 @@ def test_the_self_prior_sees_only_the_modalities_it_is_given(modalities) -> None
 def test_unknown_self_prior_modalities_say_what_is_valid() -> None:
     with pytest.raises(ValueError, match="touch\\+proprioception, touch, proprioception"):
         apply_overrides(debug(), ["self_prior.modalities=vision"])
+
+
+@pytest.mark.parametrize("episodes", ["all", "random"])
+def test_a_babbling_only_self_prior_never_learns_from_policy_episodes(episodes) -> None:
+    """``self_prior.episodes = "random"`` (the authors' later code): the flow's parameters move
+    only when the batch holds babbling sequences."""
+    agent = _agent(apply_overrides(debug(), [f"self_prior.episodes={episodes}"]))
+    batch = {
+        "tactile": np.random.default_rng(0).random((2, 6, 80, 30), np.float32),
+        "proprioception": np.zeros((2, 6, 3), np.float32),
+        "prev_action": np.zeros((2, 6, 3), np.float32),
+        "is_first": np.eye(6, dtype=bool)[[0, 0]],
+        "sticker": np.array([True, False]),
+        "random": np.array([False, False]),
+    }
+    before = [p.detach().clone() for p in agent.self_prior.parameters()]
+    agent.update(batch, np.random.default_rng(0), behaviour=False)
+    moved = any(
+        not torch.equal(a, b) for a, b in zip(before, agent.self_prior.parameters(), strict=True)
+    )
+    assert moved == (episodes == "all")
+    batch["random"] = np.array([True, False])
+    agent.update(batch, np.random.default_rng(0), behaviour=False)
+    assert any(
+        not torch.equal(a, b) for a, b in zip(before, agent.self_prior.parameters(), strict=True)
+    )
+
+
+def test_replay_batches_say_which_sequences_come_from_babbling() -> None:
+    replay = Replay(capacity=4)
+    for k, policy in enumerate(["random", "agent"]):
+        replay.add(
+            Episode(
+                np.zeros((8, 80, 30), np.uint8),
+                np.full((8, 3), k, np.float32),
+                np.zeros((8, 3), np.float32),
+                sticker=False,
+                policy=policy,
+            )
+        )
+    batch = replay.sample(16, 4, np.random.default_rng(0))
+    np.testing.assert_array_equal(batch["random"], batch["proprioception"][:, 0, 0] == 0)

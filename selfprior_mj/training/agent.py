@@ -209,7 +209,9 @@ class SelfPriorAgent(nn.Module):
                 idx = torch.as_tensor(np.flatnonzero(keep), device=device)
                 metrics.update(
                     self._update_self_prior(
-                        LatentState(*(getattr(posterior, k)[idx] for k in ("h", "s", "mean", "std"))),
+                        LatentState(
+                            *(getattr(posterior, k)[idx] for k in ("h", "s", "mean", "std"))
+                        ),
                         batch["sticker"][keep],
                     )
                 )
