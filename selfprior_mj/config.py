@@ -73,6 +73,11 @@ class RSSMConfig:
     """KL below this many nats per step is not penalised."""
     kl_scale: float = 2.0
     """beta, the weight of the KL term."""
+    kl_balance: float = 0.5
+    """How the KL term's gradient is shared (its value is unchanged): the prior gets
+    ``2 * kl_balance`` of it, the posterior ``2 * (1 - kl_balance)``. 0.5 is the plain KL of
+    Eq. 14; Dreamer-v2's balancing is 0.8 (the prior learns to predict faster than the
+    posterior is pulled towards it)."""
     tactile_std: float = 1.0
     """Standard deviation of the Gaussian likelihood of each taxel (intensities in [0, 1]). The
     paper does not give it; 1.0 is the unit variance of Dreamer's decoders."""
@@ -417,6 +422,7 @@ def validate(config: Config) -> None:
         (ac.gradient in ("dynamics", "reinforce"), "actor_critic.gradient: dynamics or reinforce"),
         (0 < ac.discount <= 1 and 0 <= ac.lambda_ <= 1, "discount in (0, 1], lambda_ in [0, 1]"),
         (0 <= config.self_prior.sticker_fraction <= 1, "self_prior.sticker_fraction in [0, 1]"),
+        (0 <= config.rssm.kl_balance <= 1, "rssm.kl_balance must lie in [0, 1]"),
         (config.self_prior.episodes in ("all", "random"), "self_prior.episodes: all or random"),
         (
             config.self_prior.modalities in MODALITIES,

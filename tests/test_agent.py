@@ -210,6 +210,32 @@ def test_likelihood_standard_deviations_scale_each_modality_nll() -> None:
         assert nll[0.5][name].item() == pytest.approx(4 * nll[1.0][name].item(), rel=1e-4)
 
 
+@pytest.mark.parametrize("balance", [0.5, 0.8])
+def test_kl_balance_keeps_the_value_and_shares_the_gradient(balance) -> None:
+    from torch.distributions import kl_divergence
+
+    from selfprior_mj.world_model.rssm import LatentState, _balanced
+
+    leaves = [torch.randn(4, 3, requires_grad=True) for _ in range(4)]
+
+    def states():
+        pm, ps, qm, qs = leaves
+        post = LatentState(pm, pm, pm, nn_softplus(ps) + 0.1)
+        prior = LatentState(qm, qm, qm, nn_softplus(qs) + 0.1)
+        return post, prior, kl_divergence(post.distribution, prior.distribution).sum(-1)
+
+    nn_softplus = torch.nn.functional.softplus
+    post, prior, kl = states()
+    plain = torch.autograd.grad(kl.sum(), leaves)
+    post, prior, kl = states()
+    mixed = _balanced(post, prior, kl, balance)
+    torch.testing.assert_close(mixed, kl)
+    grads = torch.autograd.grad(mixed.sum(), leaves)
+    for g, p, side in zip(grads, plain, ["post", "post", "prior", "prior"], strict=True):
+        share = 2 * balance if side == "prior" else 2 * (1 - balance)
+        torch.testing.assert_close(g, share * p)
+
+
 def test_lambda_returns_match_a_hand_computation() -> None:
     costs = torch.tensor([1.0, 2.0, 3.0])
     values = torch.tensor([10.0, 20.0, 30.0, 40.0])

@@ -13,7 +13,8 @@ Pairing: the action fed with observation :math:`o_t` is :math:`a_{t-1}`, the act
 it (replay stores it that way; zero at an episode's first step, where the state also restarts).
 
 Eq. 14 with free nats and KL scale: :math:`\mathcal F = \beta \max(D_{KL}[q \| p], n_{free}) -
-\mathbb E_q[\log p(o|h,s)]`, the KL clamped per step.
+\mathbb E_q[\log p(o|h,s)]`, the KL clamped per step (its gradient optionally balanced between
+prior and posterior, ``RSSMConfig.kl_balance``; plain by default).
 """
 
 from __future__ import annotations
@@ -137,6 +138,17 @@ class RSSM(nn.Module):
         return self.likelihood(torch.cat([state.h, state.s], -1))
 
 
+def _balanced(posterior: LatentState, prior: LatentState, kl: Tensor, balance: float) -> Tensor:
+    """``kl``'s value with its gradient shared ``2 * balance`` to the prior and ``2 * (1 -
+    balance)`` to the posterior (``balance = 0.5``: ``kl`` itself)."""
+    if balance == 0.5:
+        return kl
+    post, pri = posterior.distribution, prior.distribution
+    to_prior = kl_divergence(Normal(post.loc.detach(), post.scale.detach()), pri).sum(-1)
+    to_posterior = kl_divergence(post, Normal(pri.loc.detach(), pri.scale.detach())).sum(-1)
+    return 2 * balance * to_prior + 2 * (1 - balance) * to_posterior - kl.detach()
+
+
 class WorldModel(nn.Module):
     """Encoder, RSSM and decoders, with the loss of Eq. 14."""
 
@@ -187,7 +199,9 @@ class WorldModel(nn.Module):
         sigma = self.config.proprioception_std
         proprio_nll = 0.5 * ((proprioception - batch["proprioception"]) / sigma).square().sum(-1)
         kl = kl_divergence(posterior.distribution, prior.distribution).sum(-1)
-        kl_loss = self.config.kl_scale * torch.clamp(kl, min=self.config.free_nats)
+        kl_loss = self.config.kl_scale * torch.clamp(
+            _balanced(posterior, prior, kl, self.config.kl_balance), min=self.config.free_nats
+        )
         loss = (tactile_nll + proprio_nll + kl_loss).mean()
         terms = {
             "tactile_nll": tactile_nll.mean(),
