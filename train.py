@@ -44,9 +44,12 @@ def _frame_types(agent, config, seeds) -> dict[str, float]:
 
 
 def _scripted_reach(agent, config, seeds) -> dict[str, float]:
-    """What the model's EFE says of a scripted reach and removal (evaluation only)."""
-    result = efe_of_scripted_reach(agent, config.training.task, seeds)
-    return {f"scripted_reach/{k}": v for k, v in result.items() if k != "episodes"}
+    """What the model's EFE says of scripted reaches and removals (evaluation only)."""
+    out = {}
+    for travel in ("lifted", "skin"):
+        result = efe_of_scripted_reach(agent, config.training.task, seeds, travel=travel)
+        out |= {f"scripted_reach_{travel}/{k}": v for k, v in result.items() if k != "episodes"}
+    return out
 
 
 def _periodic_eval(agent, config, done) -> dict:
@@ -146,7 +149,10 @@ def main(argv: list[str] | None = None) -> int:
         "updates": checkpoint["progress"]["updates"],
         "episodes": checkpoint["progress"]["episodes"],
         "self_prior_by_frame_type": _frame_types(agent, config, seeds),
-        "efe_of_scripted_reach": efe_of_scripted_reach(agent, config.training.task, seeds[:8]),
+        "efe_of_scripted_reach": {
+            travel: efe_of_scripted_reach(agent, config.training.task, seeds[:8], travel=travel)
+            for travel in ("lifted", "skin")
+        },
     }
     (run_dir / "eval.json").write_text(json.dumps(report, indent=2) + "\n")
     print(
@@ -161,12 +167,13 @@ def main(argv: list[str] | None = None) -> int:
     print(f"wrote {run_dir / 'eval.json'}")
     for name, value in report["self_prior_by_frame_type"].items():
         print(f"  {name:<36} {value:8.1f} nats")
-    scripted = report["efe_of_scripted_reach"]
-    print(
-        "  EFE along a scripted reach: before {before:.1f}, attached {attached:.1f}, after "
-        "removal {after:.1f} (never stickered {after_never_attached:.1f}); reaching pays in "
-        "imagination in {pays:.0%} of episodes".format(**scripted, pays=scripted["reach_pays"])
-    )
+    for travel, scripted in report["efe_of_scripted_reach"].items():
+        print(
+            f"  EFE along a scripted reach ({travel}): before {{before:.1f}}, attached "
+            "{attached:.1f}, after removal {after:.1f} (never stickered "
+            "{after_never_attached:.1f}); reaching pays in imagination in {pays:.0%} of "
+            "episodes".format(**scripted, pays=scripted["reach_pays"])
+        )
     # The protocol of Fig. 8 on the same seeds: EFE per step, figures, CSV (evaluation/).
     protocol = evaluate_runs([run_dir], ProtocolConfig(seeds=tuple(seeds)), progress=False)
     paths = write_outputs(protocol, run_dir / "evaluation")

@@ -70,9 +70,16 @@ def test_the_scripted_reacher_removes_every_evaluation_sticker_quickly() -> None
     40 steps of attachment on each of the 8 first evaluation seeds."""
     from selfprior_mj.evaluation.evaluate import evaluate_policy, scripted_reach
 
-    result = evaluate_policy(scripted_reach, seeds=range(8), episode_length=160)
-    assert result["removal_rate"] == 1.0
-    assert all(r["removed_at"] <= 40 for r in result["episodes"])
+    for travel in ("lifted", "skin"):
+        result = evaluate_policy(
+            lambda env, k, travel=travel: scripted_reach(env, k, travel),
+            seeds=range(8),
+            episode_length=160,
+        )
+        assert result["removal_rate"] == 1.0, travel
+        assert all(r["removed_at"] <= 40 for r in result["episodes"]), travel
+    with pytest.raises(ValueError, match="lifted or skin"):
+        scripted_reach(tasks.load("sticker_reach"), 0, "hover")
 
 
 def test_the_scripted_reach_diagnostic_scores_every_phase() -> None:

@@ -153,11 +153,12 @@ def efe_of_scripted_reach(
     episode_length: int = 300,
     after_steps: int = 50,
     samples: int = 16,
+    travel: str = "lifted",
 ) -> dict:
     """The model's EFE along scripted reaches and removals (evaluation only).
 
-    Per evaluation seed, the scripted reacher (still before the sticker comes, then straight to
-    it) is filtered by the model and every frame scored by its EFE:
+    Per evaluation seed, the scripted reacher (still before the sticker comes, then to it, lifted
+    or sliding on the skin as ``travel`` says) is filtered by the model and every frame scored by its EFE:
 
     - ``before`` / ``attached`` / ``after``: mean EFE before attachment, while the sticker is on
       and over the ``after_steps`` after removal;
@@ -175,7 +176,7 @@ def efe_of_scripted_reach(
     episodes = []
     for k in seeds:
         env = evaluation_env(task, k, attach_step, episode_length)
-        act = scripted_reach(env, k)
+        act = scripted_reach(env, k, travel)
         time_step = env.reset()
         tactile, erased, proprio, actions, attached = [], [], [], [], []
         while True:

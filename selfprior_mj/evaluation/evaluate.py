@@ -274,16 +274,22 @@ def random_policy(env: dm_env.Environment, k: int) -> Callable[[dm_env.TimeStep]
     return UniformBabbling(env.action_spec(), seed=EVAL_SEED_BASE + k)
 
 
-def scripted_reach(env: dm_env.Environment, k: int) -> Callable[[dm_env.TimeStep], np.ndarray]:
+def scripted_reach(
+    env: dm_env.Environment, k: int, travel: str = "lifted"
+) -> Callable[[dm_env.TimeStep], np.ndarray]:
     """``make_policy`` for a scripted reacher that reads the task's evaluation-only state: still
     while there is no sticker; with one, each step the action of a lattice (-1, -0.5, 0, 0.5, 1
-    per joint) that brings the hand centre closest to a target over the sticker: just above the
-    touch range while the hand is more than a hand radius away in the skin's plane (so it
-    travels without touching), on the skin once it is over the sticker.
+    per joint) that brings the hand centre closest to a target over the sticker. ``travel``:
+    ``lifted``, the target is just above the touch range while the hand is more than a hand
+    radius away in the skin's plane (it travels without touching) and on the skin once over
+    the sticker; ``skin``, the target is the sticker centre on the skin throughout (it slides
+    there, touching the skin on the way wherever it is over the grid).
 
     Evaluation only: an upper bound for the protocol, and the reach that
     :func:`~selfprior_mj.evaluation.diagnostics.efe_of_scripted_reach` asks a model about.
     """
+    if travel not in ("lifted", "skin"):
+        raise ValueError(f"travel must be lifted or skin, got {travel!r}")
     task, physics = env.task, env.physics
     joints = physics.controlled_joints
     lattice = np.array(list(itertools.product((-1.0, -0.5, 0.0, 0.5, 1.0), repeat=len(joints))))
@@ -295,7 +301,8 @@ def scripted_reach(env: dm_env.Environment, k: int) -> Callable[[dm_env.TimeStep
         su, sv = physics.sticker_position()
         u, v, _ = physics.hand_position()
         over = math.hypot(u - su, v - sv) <= physics.hand_radius
-        target_height = 0.0 if over else 1.2 * physics.tactile_grid.touch_range
+        lift = travel == "lifted" and not over
+        target_height = 1.2 * physics.tactile_grid.touch_range if lift else 0.0
         best, best_distance = np.zeros(len(joints)), math.inf
         for action in lattice:
             physics.set_joint_positions(
