@@ -383,6 +383,49 @@ def add_grid_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress output")
 
 
+def actor_offline(args: argparse.Namespace) -> int:
+    """Trains a (fresh) actor and utility on a run's frozen models and reports reaching."""
+    import torch
+
+    from selfprior_mj.training.offline import train_actor_offline
+
+    torch.set_num_threads(args.threads)
+    records = train_actor_offline(
+        args.run,
+        args.updates,
+        fresh=not args.keep_actor,
+        overrides=args.set,
+        eval_every=args.eval_every,
+        seeds=range(args.seeds),
+        progress=not args.quiet,
+    )
+    for r in records:
+        print(
+            f"  after {r['updates']:>6} updates: reach {100 * r['reach_rate']:5.1f}%  removal "
+            f"{100 * r['removal_rate']:5.1f}%  hand over the grid {100 * r['on_grid']:4.1f}%"
+        )
+    return 0
+
+
+def add_actor_offline_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("run", metavar="RUN_DIR", help="a trained run directory")
+    parser.add_argument("--updates", type=int, default=1000, help="actor-critic updates")
+    parser.add_argument("--eval-every", type=int, default=0, help="evaluate every N updates")
+    parser.add_argument("--seeds", type=int, default=8, help="evaluation seeds")
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="SECTION.FIELD=VALUE",
+        help="actor_critic.* or efe.action_entropy override (repeatable)",
+    )
+    parser.add_argument(
+        "--keep-actor", action="store_true", help="continue the run's actor and utility"
+    )
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_threads(parser)
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="selfprior-mj", description=__doc__.splitlines()[0])
     commands = parser.add_subparsers(dest="command", required=True)
@@ -405,6 +448,12 @@ def _parser() -> argparse.ArgumentParser:
     )
     add_grid_arguments(grid_parser)
     grid_parser.set_defaults(handler=grid)
+    offline_parser = commands.add_parser(
+        "actor-offline",
+        help="train a fresh actor-critic on a run's frozen world model and self-prior",
+    )
+    add_actor_offline_arguments(offline_parser)
+    offline_parser.set_defaults(handler=actor_offline)
     return parser
 
 

@@ -80,3 +80,29 @@ def test_bad_options_exit_2_with_a_message_and_write_nothing(tmp_path) -> None:
     done = _run("-m", "selfprior_mj", "video", "--attach-step", "-4", "--out", str(out))
     assert done.returncode == 2 and "attach_step" in done.stderr
     assert not out.exists()
+
+
+def test_actor_offline_trains_only_the_actor_and_utility(tmp_path, capsys) -> None:
+    """``selfprior-mj actor-offline``: the run's frozen models are untouched, the run directory
+    unchanged, and overrides outside the behaviour learner are refused."""
+    import torch
+
+    from selfprior_mj.cli import main
+    from selfprior_mj.config import debug
+    from selfprior_mj.training import load_checkpoint, train
+    from selfprior_mj.training.offline import train_actor_offline
+
+    run = tmp_path / "run"
+    train(debug(), run, seed=0, progress=False)
+    before = sorted(p.name for p in run.rglob("*"))
+    _, agent, _ = load_checkpoint(run)
+    frozen = {k: v.clone() for k, v in agent.world_model.state_dict().items()}
+    records = train_actor_offline(run, 2, seeds=[0], progress=False)
+    assert [r["updates"] for r in records] == [0, 2]
+    assert sorted(p.name for p in run.rglob("*")) == before
+    _, again, _ = load_checkpoint(run)
+    assert all(torch.equal(again.world_model.state_dict()[k], v) for k, v in frozen.items())
+    assert main(["actor-offline", str(run), "--updates", "1", "--seeds", "1", "--quiet"]) == 0
+    assert "after      1 updates: reach" in capsys.readouterr().out
+    assert main(["actor-offline", str(run), "--set", "rssm.lr=1", "--quiet"]) == 2
+    assert "only actor_critic" in capsys.readouterr().err

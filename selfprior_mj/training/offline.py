@@ -1,0 +1,106 @@
+"""Train the actor and utility alone on a trained run's frozen world model and self-prior.
+
+A diagnostic that separates the actor-critic from everything else: the world model, the
+self-prior (or the privileged head) and the replay stay as the run left them; only the actor and
+the utility learn, on imagination from the replay's posterior states, exactly as in
+``SelfPriorAgent.update`` step 3-4. Evaluated on the reaching protocol's seeds as it goes.
+Nothing is written to the run directory.
+
+    selfprior-mj actor-offline runs/privileged-v4 --updates 1000 --eval-every 500 \\
+        --set actor_critic.lr=3e-4
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from selfprior_mj.actor_critic import Actor, Utility
+from selfprior_mj.config import apply_overrides
+from selfprior_mj.training.loop import load_checkpoint
+from selfprior_mj.training.replay import Episode, Replay
+
+__all__ = ["train_actor_offline"]
+
+_ALLOWED = ("actor_critic.", "efe.action_entropy")
+"""What an override may change here: the behaviour learner, never the frozen models."""
+
+
+def train_actor_offline(
+    run_dir: str | Path,
+    updates: int,
+    *,
+    fresh: bool = True,
+    overrides: Sequence[str] = (),
+    eval_every: int = 0,
+    seeds: Sequence[int] = range(8),
+    seed: int = 0,
+    progress: bool = True,
+) -> list[dict]:
+    """Runs ``updates`` actor-and-utility updates on ``run_dir``'s frozen models.
+
+    Arguments:
+        fresh: Start from a new actor and utility (else the run's own).
+        overrides: ``actor_critic.*`` and ``efe.action_entropy`` overrides, as for train.py.
+        eval_every: Evaluate every this many updates (0: only before and after).
+
+    Returns:
+        One record per evaluation: ``updates``, ``reach_rate``, ``removal_rate``, ``on_grid``.
+    """
+    from selfprior_mj.evaluation.evaluate import agent_policy, evaluate_policy
+
+    for override in overrides:
+        if not override.startswith(_ALLOWED):
+            raise ValueError(
+                f"override {override!r}: only actor_critic.* and efe.action_entropy can change "
+                "here (the world model and self-prior are frozen)"
+            )
+    if updates < 1:
+        raise ValueError(f"updates must be >= 1, got {updates}")
+    config, agent, _ = load_checkpoint(run_dir)
+    config = apply_overrides(config, list(overrides))
+    agent.config = config
+    agent.efe.config = config.efe
+    ac, t = config.actor_critic, config.training
+    if fresh:
+        features = agent.actor.net[0].in_features
+        agent.actor = Actor(features, agent.n_actions, ac.hidden, ac.layers)
+        agent.utility = Utility(features, ac.hidden, ac.layers)
+        agent.utility_target = copy.deepcopy(agent.utility).requires_grad_(False)
+        agent.return_scale.fill_(1.0)
+    agent.optimisers["actor"] = torch.optim.AdamW(agent.actor.parameters(), lr=ac.lr)
+    agent.optimisers["utility"] = torch.optim.AdamW(agent.utility.parameters(), lr=ac.utility_lr)
+    if t.threads:
+        torch.set_num_threads(t.threads)
+    replay = Replay(t.replay_episodes)
+    for path in sorted(Path(run_dir, "episodes").glob("*.npz"))[-t.replay_episodes :]:
+        replay.add(Episode.load(path))
+    rng = np.random.default_rng(seed)
+    torch.manual_seed(seed)
+
+    def evaluate(done: int) -> dict:
+        result = evaluate_policy(agent_policy(agent), t.task, seeds)
+        agent.train()
+        return {"updates": done, **{k: v for k, v in result.items() if k != "episodes"}}
+
+    records = [evaluate(0)]
+    for done in tqdm(range(1, updates + 1), desc="actor offline", disable=not progress):
+        batch = replay.sample(t.batch, t.length, rng)
+        with torch.no_grad():
+            wm = agent.world_model
+            embedded = wm.encoder(
+                torch.as_tensor(batch["tactile"]),
+                agent.normalise(torch.as_tensor(batch["proprioception"])),
+            )
+            posterior, _ = wm.rssm.observe(
+                embedded, torch.as_tensor(batch["prev_action"]), torch.as_tensor(batch["is_first"])
+            )
+        agent._behaviour(posterior.flatten(), rng)
+        if (eval_every and done % eval_every == 0) or done == updates:
+            records.append(evaluate(done))
+    return records
