@@ -85,11 +85,7 @@ def self_prior_by_frame_type(
         state = model.initial_state(1)
         prev_action = torch.zeros(1, model.n_actions, device=device)
         while True:
-            obs = time_step.observation
-            tactile = torch.as_tensor(obs["tactile"], device=device)[None]
-            proprio = torch.as_tensor(obs["proprioception"], device=device)[None]
-            first = torch.tensor([time_step.first()], device=device)
-            _, state = model.step(state, prev_action, tactile, proprio, first, deterministic=True)
+            _, state = model.step_one(state, prev_action, time_step.observation, time_step.first())
             embedded = model.world_model.self_prior_input(
                 state, model.config.self_prior.modalities
             )
@@ -116,14 +112,8 @@ def _filter(
     prev_action = torch.zeros(1, model.n_actions, device=device)
     totals, states = [], []
     for t in range(len(tactile)):
-        _, state = model.step(
-            state,
-            prev_action,
-            torch.as_tensor(tactile[t], device=device)[None],
-            torch.as_tensor(proprioception[t], device=device)[None],
-            torch.tensor([t == 0], device=device),
-            deterministic=True,
-        )
+        observation = {"tactile": tactile[t], "proprioception": proprioception[t]}
+        _, state = model.step_one(state, prev_action, observation, t == 0)
         totals.append(float(model.efe(state)[0][0]))
         states.append(state)
         if t < len(actions):
@@ -133,9 +123,7 @@ def _filter(
 
 def _imagined_efe(model: SelfPriorAgent, start: LatentState, actions: np.ndarray, samples: int):
     """Sum over the steps of the mean imagined EFE of an open-loop action sequence."""
-    state = LatentState(
-        *(getattr(start, k).expand(samples, -1) for k in ("h", "s", "mean", "std"))
-    )
+    state = start.index(torch.zeros(samples, dtype=torch.long, device=start.h.device))
     total = 0.0
     for action in actions:
         a = torch.as_tensor(action, dtype=torch.float32, device=start.h.device)

@@ -65,12 +65,12 @@ class Agent:
     def act(self, time_step: dm_env.TimeStep) -> np.ndarray:
         if time_step.first():
             self.reset()
-        observation = time_step.observation
-        tactile = torch.as_tensor(observation["tactile"], device=self._device)[None]
-        proprio = torch.as_tensor(observation["proprioception"], device=self._device)[None]
-        first = torch.tensor([time_step.first()], device=self._device)
-        action, self._state = self.model.step(
-            self._state, self._prev_action, tactile, proprio, first, self.deterministic
+        action, self._state = self.model.step_one(
+            self._state,
+            self._prev_action,
+            time_step.observation,
+            time_step.first(),
+            self.deterministic,
         )
         if self.track_efe:
             with torch.no_grad():

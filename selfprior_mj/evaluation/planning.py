@@ -90,14 +90,8 @@ def mpc_policy(
 
         @torch.no_grad()
         def act(time_step: dm_env.TimeStep) -> np.ndarray:
-            observation = time_step.observation
-            _, state = model.step(
-                memory["state"],
-                memory["action"],
-                torch.as_tensor(observation["tactile"])[None],
-                torch.as_tensor(observation["proprioception"])[None],
-                torch.tensor([time_step.first()]),
-                deterministic=True,
+            _, state = model.step_one(
+                memory["state"], memory["action"], time_step.observation, time_step.first()
             )
             action = plan_first_action(
                 model.world_model.rssm.prior,

@@ -154,6 +154,25 @@ class SelfPriorAgent(nn.Module):
         action = self.actor(self.features(posterior), deterministic=deterministic)
         return action, posterior
 
+    def step_one(
+        self,
+        state: LatentState,
+        prev_action: Tensor,
+        observation: dict[str, np.ndarray],
+        first: bool,
+        deterministic: bool = True,
+    ) -> tuple[Tensor, LatentState]:
+        """:meth:`step` for one environment's observation (numpy arrays), batch 1."""
+        device = self.proprio_low.device
+        return self.step(
+            state,
+            prev_action,
+            torch.as_tensor(observation["tactile"], device=device)[None],
+            torch.as_tensor(observation["proprioception"], device=device)[None],
+            torch.tensor([bool(first)], device=device),
+            deterministic,
+        )
+
     # -- learning ---------------------------------------------------------------------------
 
     def _optimise(self, name: str, loss: Tensor, parameters: list[Tensor]) -> float:
@@ -200,21 +219,13 @@ class SelfPriorAgent(nn.Module):
 
         # 2. Self-prior (Eq. 15); skipped when EFE gives it no weight (nothing would use it).
         if self.config.efe.self_prior > 0:
-            keep = (
-                batch["random"]
-                if self.config.self_prior.episodes == "random"
-                else np.ones(len(batch["sticker"]), dtype=bool)
-            )
-            if keep.any():
-                idx = torch.as_tensor(np.flatnonzero(keep), device=device)
-                metrics.update(
-                    self._update_self_prior(
-                        LatentState(
-                            *(getattr(posterior, k)[idx] for k in ("h", "s", "mean", "std"))
-                        ),
-                        batch["sticker"][keep],
-                    )
-                )
+            sequences, sticker = posterior, batch["sticker"]
+            if self.config.self_prior.episodes == "random":  # babbling sequences only
+                keep = batch["random"]
+                sequences = posterior.index(torch.as_tensor(np.flatnonzero(keep), device=device))
+                sticker = sticker[keep]
+            if len(sticker):
+                metrics.update(self._update_self_prior(sequences, sticker))
 
         # 3-4. Imagination, utility and actor.
         if behaviour:
