@@ -228,6 +228,14 @@ def _protocol_line(policy: str, s: dict) -> str:
         f"{_interval(s['removal_rate'], 100, '%')}  time to removal "
         f"{_interval(s['time_to_removal'])} (n={s['time_to_removal']['n']})"
     )
+    starts = [
+        f"{name.replace('_', ' ')} {g['reach_rate']['k']}/{g['reach_rate']['n']} reach, "
+        f"{g['removal_rate']['k']}/{g['removal_rate']['n']} removal"
+        for name, g in s.get("by_start", {}).items()
+        if g["reach_rate"]["n"]
+    ]
+    if starts:
+        line += "\n          hand at attachment: " + "; ".join(starts)
     if s["efe_before_attach"]["n"]:
         line += (
             f"\n          EFE before {_interval(s['efe_before_attach'])}, sticker on "

@@ -168,6 +168,30 @@ def test_episode_metrics_agree_with_evaluate_policy() -> None:
     assert episode_metrics(result.episodes[0].trace, 30) == result.episodes[0].metrics
 
 
+def test_episodes_split_by_where_the_hand_was_when_the_sticker_appeared() -> None:
+    """The ablation's "start on / off the arm": ``start_on_arm`` is whether the hand centre was
+    over the grid at the first frame showing the sticker (read here from the physics at that
+    step), and ``by_start`` partitions the episodes' rates by it."""
+    seeds = range(8)
+    expected = []
+    for k in seeds:
+        env = evaluation_env("sticker_reach", k, ATTACH, LENGTH)
+        env.reset()
+        for _ in range(ATTACH):
+            env.step(np.zeros(3))
+        u, v, _ = env.physics.hand_position()
+        expected.append(bool(env.physics.tactile_grid.contains(u, v)))
+    still = lambda env, k: lambda time_step: np.zeros(3)
+    result = run_protocol({"still": still}, _config(seeds=seeds, random_baseline=False), False)
+    assert [e.metrics["start_on_arm"] for e in result.episodes] == expected
+    assert 0 < sum(expected) < len(expected), "the seeds should start both on and off the arm"
+    by_start = result.summary()["agent"]["by_start"]
+    assert by_start["on_arm"]["reach_rate"]["n"] == sum(expected)
+    assert by_start["off_arm"]["reach_rate"]["n"] == len(expected) - sum(expected)
+    reached_on = sum(e.metrics["reached"] for e in result.episodes if e.metrics["start_on_arm"])
+    assert by_start["on_arm"]["reach_rate"]["k"] == reached_on
+
+
 # -- intervals ------------------------------------------------------------------------------------
 
 
@@ -200,8 +224,13 @@ def test_intervals_contain_their_point_estimates() -> None:
         )
     ]
     summary = aggregate(metrics, reach_window=400)
-    for name, stat in summary.items():
-        if name == "episodes" or stat.get("n") == 0:
+    stats = dict(summary) | {
+        f"{start}/{rate}": stat
+        for start, rates in summary.pop("by_start").items()
+        for rate, stat in rates.items()
+    }
+    for name, stat in stats.items():
+        if name in ("episodes", "by_start") or stat.get("n") == 0:
             continue
         value = stat.get("rate", stat.get("mean"))
         assert stat["ci"][0] <= value <= stat["ci"][1], name

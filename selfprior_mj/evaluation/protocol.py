@@ -161,9 +161,11 @@ def episode_metrics(trace: EpisodeTrace, reach_window: int = 400) -> dict:
     Returns ``seed``, ``attach_step``, ``sticker`` (``(u, v)`` in m where it went on, or
     ``None``), ``reached``, ``time_to_touch``, ``removed``, ``time_to_removal`` (steps after
     attachment or ``None``), ``on_grid`` (fraction of steps ending with the hand over the grid),
-    and ``efe_before_attach``, ``efe_while_attached``, ``efe_after_removal``: the mean total EFE
-    over the observations of each phase (``None`` when the policy scores no EFE or the phase
-    never happens). After removal means from the first observation without the sticker on.
+    ``start_on_arm`` (whether the hand centre was over the tactile grid at the first observation
+    showing the sticker, ``None`` without attachment: the §4.2 ablation's "start on / off the
+    arm"), and ``efe_before_attach``, ``efe_while_attached``, ``efe_after_removal``: the mean
+    total EFE over the observations of each phase (``None`` when the policy scores no EFE or the
+    phase never happens). After removal means from the first observation without the sticker on.
     """
     outcome = trace.outcome(reach_window)
     steps = np.arange(len(trace.attached))
@@ -194,6 +196,7 @@ def episode_metrics(trace: EpisodeTrace, reach_window: int = 400) -> dict:
         "removed": outcome["removed_at"] is not None,
         "time_to_removal": outcome["removed_at"],
         "on_grid": float(trace.on_grid[1:].mean()) if trace.steps else 0.0,
+        "start_on_arm": bool(trace.on_grid[on[0]]) if len(on) else None,
         **efe,
     }
 
@@ -267,7 +270,9 @@ def aggregate(
 
     ``time_to_touch`` and ``time_to_removal`` are over the episodes where it happened;
     ``time_to_removal_censored`` counts the others as ``reach_window`` (a restricted mean, fair
-    between policies that remove stickers at different rates).
+    between policies that remove stickers at different rates). ``by_start`` gives the reach and
+    removal rates of the episodes whose hand was over the arm when the sticker appeared
+    (``on_arm``) and of the others (``off_arm``).
     """
 
     def stat(values: list[float | None]) -> dict:
@@ -283,6 +288,14 @@ def aggregate(
             [m["time_to_removal"] if m["removed"] else reach_window for m in metrics]
         ),
         "on_grid": stat([m["on_grid"] for m in metrics]),
+        "by_start": {
+            name: {
+                "reach_rate": _rate([m["reached"] for m in group], confidence),
+                "removal_rate": _rate([m["removed"] for m in group], confidence),
+            }
+            for name, on_arm in (("on_arm", True), ("off_arm", False))
+            for group in [[m for m in metrics if m.get("start_on_arm") is on_arm]]
+        },
         **{
             name: stat([m[name] for m in metrics])
             for name in ("efe_before_attach", "efe_while_attached", "efe_after_removal")
@@ -471,6 +484,7 @@ _CSV_COLUMNS = (
     "removed",
     "time_to_removal",
     "on_grid",
+    "start_on_arm",
     "efe_before_attach",
     "efe_while_attached",
     "efe_after_removal",
