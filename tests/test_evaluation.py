@@ -169,9 +169,9 @@ def test_episode_metrics_agree_with_evaluate_policy() -> None:
 
 
 def test_episodes_split_by_where_the_hand_was_when_the_sticker_appeared() -> None:
-    """The ablation's "start on / off the arm": ``start_on_arm`` is whether the hand centre was
-    over the grid at the first frame showing the sticker (read here from the physics at that
-    step), and ``by_start`` partitions the episodes' rates by it."""
+    """The ablation's "start on / off the arm": ``start_on_arm`` is whether the hand touched the
+    arm at the first frame showing the sticker (read here from the tactile frame the skin gives
+    without the sticker at that step), and ``by_start`` partitions the episodes' rates by it."""
     seeds = range(8)
     expected = []
     for k in seeds:
@@ -179,8 +179,7 @@ def test_episodes_split_by_where_the_hand_was_when_the_sticker_appeared() -> Non
         env.reset()
         for _ in range(ATTACH):
             env.step(np.zeros(3))
-        u, v, _ = env.physics.hand_position()
-        expected.append(bool(env.physics.tactile_grid.contains(u, v)))
+        expected.append(bool(env.physics.tactile(sticker_on=False).any()))
     still = lambda env, k: lambda time_step: np.zeros(3)
     result = run_protocol({"still": still}, _config(seeds=seeds, random_baseline=False), False)
     assert [e.metrics["start_on_arm"] for e in result.episodes] == expected

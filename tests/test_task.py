@@ -340,6 +340,7 @@ def test_evaluation_quantities_come_from_the_task_not_the_observation() -> None:
         "sticker_position",
         "hand_position",
         "hand_on_grid",
+        "hand_touching",
         "hand_to_sticker_distance",
         "steps_in_contact",
         "action_discarded",

@@ -112,6 +112,8 @@ class EpisodeTrace:
             and per term, each ``(T + 1,)`` (NaN at the last observation, which no action
             follows); empty for policies that do not score EFE (the random baseline).
         tactile: ``(T + 1, along, across)`` uint8 frames (``round(255 * touch)``), or ``None``.
+        touching: ``(T + 1,)`` whether the hand touches the skin (any taxel it presses), or
+            ``None`` for traces saved before it was recorded.
     """
 
     seed: int
@@ -124,6 +126,7 @@ class EpisodeTrace:
     on_grid: np.ndarray
     efe: dict[str, np.ndarray] = field(default_factory=dict)
     tactile: np.ndarray | None = None
+    touching: np.ndarray | None = None
 
     @property
     def steps(self) -> int:
@@ -180,7 +183,7 @@ def run_episode(
     task = env.task
     efe_of = _efe_source(policy)
     time_step = env.reset()
-    hand, sticker, attached, distance, on_grid, tactile = [], [], [], [], [], []
+    hand, sticker, attached, distance, on_grid, touching, tactile = [], [], [], [], [], [], []
     scores: list[dict[str, float]] = []
     while True:
         info = task.info(env.physics)
@@ -189,6 +192,7 @@ def run_episode(
         attached.append(info["sticker_attached"])
         distance.append(info["hand_to_sticker_distance"])
         on_grid.append(info["hand_on_grid"])
+        touching.append(info["hand_touching"])
         if record_tactile:
             tactile.append(np.rint(255 * time_step.observation["tactile"]).astype(np.uint8))
         if time_step.last():
@@ -213,6 +217,7 @@ def run_episode(
         on_grid=np.asarray(on_grid, dtype=bool),
         efe=efe,
         tactile=np.stack(tactile) if record_tactile else None,
+        touching=np.asarray(touching, dtype=bool),
     )
 
 

@@ -161,9 +161,9 @@ def episode_metrics(trace: EpisodeTrace, reach_window: int = 400) -> dict:
     Returns ``seed``, ``attach_step``, ``sticker`` (``(u, v)`` in m where it went on, or
     ``None``), ``reached``, ``time_to_touch``, ``removed``, ``time_to_removal`` (steps after
     attachment or ``None``), ``on_grid`` (fraction of steps ending with the hand over the grid),
-    ``start_on_arm`` (whether the hand centre was over the tactile grid at the first observation
-    showing the sticker, ``None`` without attachment: the §4.2 ablation's "start on / off the
-    arm"), and ``efe_before_attach``, ``efe_while_attached``, ``efe_after_removal``: the mean
+    ``start_on_arm`` (whether the hand touched the arm at the first observation showing the
+    sticker, ``None`` without attachment: §4.2's agent reached "even when the right hand was not
+    initially touching the arm"), and ``efe_before_attach``, ``efe_while_attached``, ``efe_after_removal``: the mean
     total EFE over the observations of each phase (``None`` when the policy scores no EFE or the
     phase never happens). After removal means from the first observation without the sticker on.
     """
@@ -196,7 +196,9 @@ def episode_metrics(trace: EpisodeTrace, reach_window: int = 400) -> dict:
         "removed": outcome["removed_at"] is not None,
         "time_to_removal": outcome["removed_at"],
         "on_grid": float(trace.on_grid[1:].mean()) if trace.steps else 0.0,
-        "start_on_arm": bool(trace.on_grid[on[0]]) if len(on) else None,
+        "start_on_arm": (
+            bool(trace.touching[on[0]]) if len(on) and trace.touching is not None else None
+        ),
         **efe,
     }
 
@@ -271,7 +273,7 @@ def aggregate(
     ``time_to_touch`` and ``time_to_removal`` are over the episodes where it happened;
     ``time_to_removal_censored`` counts the others as ``reach_window`` (a restricted mean, fair
     between policies that remove stickers at different rates). ``by_start`` gives the reach and
-    removal rates of the episodes whose hand was over the arm when the sticker appeared
+    removal rates of the episodes whose hand touched the arm when the sticker appeared
     (``on_arm``) and of the others (``off_arm``).
     """
 
@@ -511,6 +513,8 @@ def _stacked(episodes: list[Episode]) -> dict[str, np.ndarray]:
         name: np.stack([getattr(t, name) for t in traces])
         for name in ("hand", "sticker", "attached", "distance", "on_grid")
     }
+    if all(t.touching is not None for t in traces):
+        arrays["touching"] = np.stack([t.touching for t in traces])
     for term in dict.fromkeys(term for t in traces for term in t.efe):
         nan = np.full(len(traces[0].attached), np.nan)
         arrays[f"efe_{term}"] = np.stack([t.efe.get(term, nan) for t in traces])

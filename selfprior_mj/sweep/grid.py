@@ -394,6 +394,8 @@ def _save_evaluation(run_dir: Path, meta: dict, episodes: Sequence) -> None:
             arrays[f"e{i}_efe_{term}"] = values
         if trace.tactile is not None:
             arrays[f"e{i}_tactile"] = trace.tactile
+        if trace.touching is not None:
+            arrays[f"e{i}_touching"] = trace.touching
         records.append(
             {
                 "seed": trace.seed,
@@ -433,6 +435,7 @@ def load_trial_evaluation(spec: GridSpec, seed: int) -> tuple[str, list, dict]:
                 on_grid=data[f"e{i}_on_grid"],
                 efe={term: data[f"e{i}_efe_{term}"] for term in record["efe_terms"]},
                 tactile=data[f"e{i}_tactile"] if record["tactile"] else None,
+                touching=data.get(f"e{i}_touching"),
             )
             metrics = episode_metrics(trace, spec.protocol.reach_window)
             episodes.append(Episode("agent", meta["run"], trace, metrics))
