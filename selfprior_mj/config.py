@@ -277,12 +277,26 @@ def cpu() -> Config:
       same with or without a sticker under it, is barely familiar. The bias is the same wherever
       the hand is; it never points at the sticker. (Smooth, correlated babbling was tried: it
       pins the hand against the workspace boundary, on the grid only 11% of the time.)
+    - ``rssm.kl_balance = 0.8`` (Dreamer-v2's KL balancing; the KL's value is Eq. 14's, only its
+      gradient is shared 1.6 : 0.4 between prior and posterior): with the plain KL the prior
+      forgot a sticker within 5-10 imagined steps of keeping still (decoded sticker ~48 -> 6-13
+      taxels), so in imagination keeping still looked as familiar as having no sticker; at 0.8
+      the sticker stays (28-97 taxels) and the self-prior ranks the frames most sharply of all
+      settings measured (sticker alone -63.1 nats, hidden under the hand +19.4).
+    - ``self_prior.episodes = "random"``: the self-prior learns from the babbling episodes
+      only (the authors' later code does the same), so the familiar self stays the one of motor
+      babbling instead of drifting to wherever the policy keeps the hand.
+
+      With these two (``runs/cpu-v4``, 66.5 min of training): reach 14/16, removal 6/16 on the
+      evaluation seeds, against 3/16 and 3/16 without them (``runs/cpu-v2``) and 5/16, 4/16 for
+      random babbling.
     """
     base = paper()
     return dataclasses.replace(
         base,
         preset="cpu",
-        rssm=dataclasses.replace(base.rssm, proprioception_std=0.05),
+        rssm=dataclasses.replace(base.rssm, proprioception_std=0.05, kl_balance=0.8),
+        self_prior=dataclasses.replace(base.self_prior, episodes="random"),
         actor_critic=dataclasses.replace(
             base.actor_critic, inputs="full", start_states=128, lr=1e-4
         ),
