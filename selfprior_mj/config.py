@@ -287,9 +287,9 @@ def cpu() -> Config:
       only (the authors' later code does the same), so the familiar self stays the one of motor
       babbling instead of drifting to wherever the policy keeps the hand.
 
-      With these two (``runs/cpu-v4``, 66.5 min of training): reach 14/16, removal 6/16 on the
-      evaluation seeds, against 3/16 and 3/16 without them (``runs/cpu-v2``) and 5/16, 4/16 for
-      random babbling.
+      With these two, on the 16 evaluation seeds: training seed 0 reaches 15 and removes 9
+      (``runs/cpu-v4``, the same continued from its model-only run: 14 and 6), seed 1 reaches 7
+      and removes 4; without them (``runs/cpu-v2``) 3 and 3; random babbling 5 and 4.
     """
     base = paper()
     return dataclasses.replace(
