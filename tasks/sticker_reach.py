@@ -248,7 +248,7 @@ class StickerReach(base.Task):
             ),
             "hand_position": hand.tolist(),
             "hand_on_grid": bool(physics.tactile_grid.contains(hand[0], hand[1])),
-            "hand_touching": bool(physics.tactile(sticker_on=False).any()),
+            "hand_touching": physics.tactile_grid.touches(hand, physics.hand_radius),
             "hand_to_sticker_distance": self.hand_to_sticker_distance(physics),
             "steps_in_contact": self._steps_in_contact,
             "action_discarded": self._action_discarded,

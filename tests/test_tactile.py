@@ -115,3 +115,20 @@ def test_the_bounded_rasterisation_equals_a_brute_force_disk_everywhere() -> Non
         )
         frame = GRID.read((u, v, w), HAND_R, (su, sv), STICKER_R)
         np.testing.assert_allclose(frame, expected, atol=1e-6, err_msg=f"hand {(u, v, w)}")
+
+
+def test_touches_says_whether_the_frame_would_show_the_hand() -> None:
+    """``touches`` (the evaluation's "hand on the arm") agrees with drawing the frame, at the
+    rim, just off the edges and around the touch range."""
+    rng = np.random.default_rng(0)
+    hands = np.column_stack(
+        [
+            rng.uniform(-0.01, 0.09, 4000),
+            rng.uniform(-0.01, 0.04, 4000),
+            rng.uniform(0, 0.012, 4000),
+        ]
+    )
+    hands[:10, 2] = GRID.touch_range  # exactly at the range: intensity 0, not felt
+    for hand in hands:
+        assert GRID.touches(hand, 0.006) == bool(GRID.read(hand, 0.006).any())
+    assert GRID.touches((0.04, 0.015, 0.0), 0.006) and not GRID.touches((0.04, -0.007, 0.0), 0.006)

@@ -134,13 +134,12 @@ class TactileGrid:
         dv = max(-v, v - self.size[1], 0.0)
         return math.hypot(du, dv)
 
-    def press(self, out: np.ndarray, u: float, v: float, radius: float, intensity: float) -> None:
-        """Raises the taxels whose centres lie in the disk ``(u, v, radius)`` to ``intensity``.
+    def _disk(self, u: float, v: float, radius: float) -> tuple[slice, slice, np.ndarray] | None:
+        """The taxels whose centres lie in the disk ``(u, v, radius)``: the bounding box of
+        candidate taxels and a mask over it (``None`` when the box is empty).
 
-        Only the disk's bounding box of taxels is touched, so the cost does not grow with the grid.
+        Only the disk's bounding box is looked at, so the cost does not grow with the grid.
         """
-        if intensity <= 0.0:
-            return
         p_u, p_v = self._pitch
         # Bounding box of candidate taxels, one wider than needed so that rounding at the rim
         # never drops a taxel; the distance test below decides.
@@ -149,13 +148,32 @@ class TactileGrid:
         j0 = max(0, math.floor((v - radius) / p_v - 0.5))
         j1 = min(self.shape[1], math.ceil((v + radius) / p_v - 0.5) + 1)
         if i0 >= i1 or j0 >= j1:
-            return
+            return None
         du = self._centres_u[i0:i1] - u
         dv = self._centres_v[j0:j1] - v
         # A relative tolerance keeps taxels exactly on the rim inside despite rounding.
         inside = np.add.outer(du * du, dv * dv) <= radius * radius * (1.0 + 1e-9)
-        patch = out[i0:i1, j0:j1]
+        return slice(i0, i1), slice(j0, j1), inside
+
+    def press(self, out: np.ndarray, u: float, v: float, radius: float, intensity: float) -> None:
+        """Raises the taxels whose centres lie in the disk ``(u, v, radius)`` to ``intensity``."""
+        if intensity <= 0.0:
+            return
+        disk = self._disk(u, v, radius)
+        if disk is None:
+            return
+        rows, cols, inside = disk
+        patch = out[rows, cols]
         np.maximum(patch, np.float32(intensity), out=patch, where=inside)
+
+    def touches(self, hand: tuple[float, float, float] | np.ndarray, hand_radius: float) -> bool:
+        """Whether a hand at ``(u, v, w)`` presses any taxel: what :meth:`read` would show of it,
+        without drawing the frame."""
+        u, v, w = np.asarray(hand, dtype=float).tolist()
+        if self.intensity(w) <= 0.0:
+            return False
+        disk = self._disk(u, v, hand_radius)
+        return disk is not None and bool(disk[2].any())
 
     def read(
         self,

@@ -280,6 +280,12 @@ def aggregate(
     def stat(values: list[float | None]) -> dict:
         return _stat(values, confidence, resamples)
 
+    def rates(group: list[dict]) -> dict:
+        return {
+            "reach_rate": _rate([m["reached"] for m in group], confidence),
+            "removal_rate": _rate([m["removed"] for m in group], confidence),
+        }
+
     return {
         "episodes": len(metrics),
         "reach_rate": _rate([m["reached"] for m in metrics], confidence),
@@ -291,12 +297,8 @@ def aggregate(
         ),
         "on_grid": stat([m["on_grid"] for m in metrics]),
         "by_start": {
-            name: {
-                "reach_rate": _rate([m["reached"] for m in group], confidence),
-                "removal_rate": _rate([m["removed"] for m in group], confidence),
-            }
-            for name, on_arm in (("on_arm", True), ("off_arm", False))
-            for group in [[m for m in metrics if m.get("start_on_arm") is on_arm]]
+            "on_arm": rates([m for m in metrics if m.get("start_on_arm") is True]),
+            "off_arm": rates([m for m in metrics if m.get("start_on_arm") is False]),
         },
         **{
             name: stat([m[name] for m in metrics])
