@@ -7,10 +7,13 @@ One update (``SelfPriorAgent.update``) on a replay batch of B sequences of L ste
    gradients stopped), frames of sticker episodes weighted to ``sticker_fraction`` of the total;
    with ``self_prior.episodes = "random"`` only the sequences from babbling episodes.
 3. Imagination: from posterior start states, the actor acts for H steps in the prior; each
-   imagined state's EFE terms are computed (no gradients).
+   imagined state's EFE terms are computed, the world model and self-prior frozen (their
+   parameters get no gradient; the actions' gradient flows through them).
 4. Utility regresses the lambda-returns of EFE (bootstrapped by a slow copy); the actor lowers
-   them by the score function with the utility as baseline, returns normalised by their 5-95th
-   percentile range (EMA), plus the action-entropy term.
+   them, normalised by their 5-95th percentile range (EMA), plus the action-entropy term: by
+   backpropagation through the imagined trajectory (``actor_critic.gradient = "dynamics"``, the
+   default, as Dreamer does for continuous actions) or by the score function with the utility
+   as baseline (``"reinforce"``).
 
 Nothing but the agent's own observations enters 1-4. The only exception is the pipeline-
 validation preset (``efe.privileged_reward``), whose head regresses the true hand-sticker
