@@ -22,8 +22,10 @@ import torch
 
 from selfprior_mj.cli import main
 from selfprior_mj.config import apply_overrides, preset
+from selfprior_mj.evaluation.diagnostics import FRAME_TYPES
 from selfprior_mj.evaluation.protocol import ProtocolConfig, evaluate_runs
 from selfprior_mj.sweep import GridSpec, LocalBackend, Lost, run_grid
+from selfprior_mj.sweep.grid import self_prior_gap
 from selfprior_mj.training import train
 
 TINY = ("training.episodes=2",)
@@ -80,6 +82,13 @@ def test_a_grid_trains_each_seed_and_pools_one_report(grid) -> None:
         assert trial["status"] == "ok" and trial["action"] == "trained", trial
         assert trial["episodes"] == 2 and trial["evaluated"] == 2 and trial["error"] is None
         assert Path(trial["run_dir"]) == out / "runs" / f"debug-seed{seed}"
+        # Each trial says how surprising its self-prior finds the sticker (train.py's diagnostic).
+        meta = json.loads((Path(trial["run_dir"]) / "trial_eval.json").read_text())
+        assert set(meta["self_prior_by_frame_type"]) == set(FRAME_TYPES)
+        assert trial["self_prior_gap"] == pytest.approx(
+            self_prior_gap(meta["self_prior_by_frame_type"])
+        )
+        assert f"seed {seed}: ok" in printed and "nats below clean ones" in printed
     report = json.loads((out / "eval.json").read_text())
     assert set(report["per_run"]) == {"debug-seed0", "debug-seed1"}
     assert report["aggregates"]["agent"]["episodes"] == 4
@@ -101,6 +110,18 @@ def test_a_grid_trains_each_seed_and_pools_one_report(grid) -> None:
         {k: v for k, v in e.items() if k not in ("policy", "run")} for e in report["episodes"]
     ]
     assert pooled[:4] == [json.loads(json.dumps(e.metrics)) for e in direct.of("agent")]
+
+
+def test_the_self_prior_gap_weights_each_frame_type_by_its_frames() -> None:
+    rows = {key: {"log_prob": float("nan"), "frames": 0} for key in FRAME_TYPES}
+    rows |= {
+        "clean/no_touch": {"log_prob": 10.0, "frames": 3},
+        "clean/touch": {"log_prob": 2.0, "frames": 1},
+        "sticker/no_touch": {"log_prob": -20.0, "frames": 1},
+        "sticker/touch_elsewhere": {"log_prob": -40.0, "frames": 1},
+        "sticker/hidden": {"log_prob": 99.0, "frames": 5},  # neither side of the gap
+    }
+    assert self_prior_gap(rows) == pytest.approx((30 + 2) / 4 - (-60) / 2)
 
 
 @pytest.fixture(scope="module")

@@ -80,6 +80,7 @@ __all__ = [
     "parse_seeds",
     "run_grid",
     "run_trial",
+    "self_prior_gap",
     "trial_finished",
 ]
 
@@ -200,6 +201,9 @@ class TrialResult:
         episodes, updates, training_hours: Training done, from the checkpoint.
         evaluated, reached, removed: Evaluation episodes, and those that touched and removed
             the sticker within the reach window.
+        self_prior_gap: How many nats less likely the trial's self-prior finds babbling frames
+            that show the sticker away from the hand than sticker-free ones
+            (:func:`self_prior_gap`; evaluation only, ``None`` without a self-prior).
         seconds: Wall time of this call's attempt.
         host, pid: Where the attempt ran.
     """
@@ -216,6 +220,7 @@ class TrialResult:
     evaluated: int | None = None
     reached: int | None = None
     removed: int | None = None
+    self_prior_gap: float | None = None
     seconds: float | None = None
     host: str | None = None
     pid: int | None = None
@@ -442,6 +447,40 @@ def load_trial_evaluation(spec: GridSpec, seed: int) -> tuple[str, list, dict]:
     return meta["run"], episodes, meta
 
 
+def self_prior_gap(frame_types: dict[str, dict[str, float]]) -> float:
+    """Mean log-density of sticker-free frames minus that of frames showing the sticker away
+    from the hand (``sticker/no_touch``, ``sticker/touch_elsewhere``), each type weighted by
+    its frame count, from :func:`~selfprior_mj.evaluation.diagnostics.self_prior_by_frame_type`.
+    Positive: the sticker is surprising, the drive to reach exists."""
+
+    def mean(names: tuple[str, ...]) -> float:
+        rows = [frame_types[n] for n in names if frame_types[n]["frames"]]
+        frames = sum(r["frames"] for r in rows)
+        return sum(r["log_prob"] * r["frames"] for r in rows) / frames if frames else math.nan
+
+    clean = mean(("clean/no_touch", "clean/touch"))
+    return clean - mean(("sticker/no_touch", "sticker/touch_elsewhere"))
+
+
+def _frame_types(run_dir: Path, config: configs.Config, spec: GridSpec) -> dict | None:
+    """The trial's self-prior by frame type on its env seeds' babbling (train.py logs the
+    same), so that a grid report can say why a seed does not reach; ``None`` without one."""
+    if config.efe.self_prior <= 0:
+        return None
+    from selfprior_mj.evaluation.diagnostics import self_prior_by_frame_type
+    from selfprior_mj.training.loop import load_checkpoint
+
+    _, agent, _ = load_checkpoint(run_dir)
+    return self_prior_by_frame_type(
+        agent,
+        config.training.task,
+        seeds=spec.env_seeds,
+        episode_length=spec.protocol.episode_length,
+        attach_step=spec.protocol.attach_step,
+        babbling_bias=config.training.babbling_bias or None,
+    )
+
+
 def _counts(episodes: Iterable) -> dict:
     metrics = [e.metrics for e in episodes]
     return {
@@ -508,6 +547,7 @@ def run_trial(task: TrialTask) -> TrialResult:
                 "protocol": _protocol_key(spec.protocol),
                 "geometry": evaluation.geometry,
                 "summary": _counts(episodes),
+                "self_prior_by_frame_type": _frame_types(run_dir, config, spec),
             }
             _save_evaluation(run_dir, meta, episodes)
         result.status = "ok"
@@ -516,6 +556,8 @@ def run_trial(task: TrialTask) -> TrialResult:
         result.training_hours = progress["seconds"] / 3600
         for key, value in _counts(episodes).items():
             setattr(result, key, value)
+        frame_types = (_read_json(run_dir / TRIAL_EVAL) or {}).get("self_prior_by_frame_type")
+        result.self_prior_gap = self_prior_gap(frame_types) if frame_types else None
     except Exception as err:  # noqa: BLE001 - a trial reports its failure, the grid goes on
         result.status = "failed"
         result.error = f"{type(err).__name__}: {err}"
@@ -600,9 +642,14 @@ def _line(done: int, total: int, trial: TrialResult, spec: GridSpec) -> str:
             "evaluated": f"evaluated (already trained: {training})",
             "skipped": f"already finished ({training})",
         }.get(trial.action or "", training)
+        gap = (
+            f"; self-prior: sticker frames {trial.self_prior_gap:.1f} nats below clean ones"
+            if trial.self_prior_gap is not None
+            else ""
+        )
         return (
             f"{head} ok, {what}; reached {trial.reached}/{trial.evaluated}, "
-            f"removed {trial.removed}/{trial.evaluated} ({trial.seconds or 0:.1f} s)"
+            f"removed {trial.removed}/{trial.evaluated}{gap} ({trial.seconds or 0:.1f} s)"
         )
     where = f"its traceback is in {spec.out / GRID_FILE}; " if trial.traceback else ""
     return (
@@ -668,6 +715,11 @@ def run_grid(
                     updates=meta.get("updates"),
                     training_hours=meta.get("training_hours"),
                     **meta.get("summary", {}),
+                    self_prior_gap=(
+                        self_prior_gap(meta["self_prior_by_frame_type"])
+                        if meta.get("self_prior_by_frame_type")
+                        else None
+                    ),
                 )
             elif seed in selected:
                 trials[seed] = TrialResult(seed, "running", run_dir=str(spec.run_dir(seed)))
