@@ -28,7 +28,7 @@ from selfprior_mj import config as configs
 from selfprior_mj.evaluation.diagnostics import efe_of_scripted_reach, self_prior_by_frame_type
 from selfprior_mj.evaluation.evaluate import agent_policy, evaluate_policy, random_policy
 from selfprior_mj.evaluation.protocol import ProtocolConfig, evaluate_runs, write_outputs
-from selfprior_mj.training import NonFiniteLoss, load_checkpoint, train
+from selfprior_mj.training import NonFiniteLoss, extend, load_checkpoint, train
 
 EVAL_SEEDS = range(16)
 
@@ -86,6 +86,12 @@ def main(argv: list[str] | None = None) -> int:
         metavar="SECTION.FIELD=VALUE",
         help="override a config value (repeatable)",
     )
+    parser.add_argument(
+        "--episodes",
+        type=int,
+        metavar="N",
+        help="with --resume: lengthen the run to N episodes in all (recorded in run.json)",
+    )
     parser.add_argument("--no-video", action="store_true", help="skip the reaching video")
     parser.add_argument("--eval-seeds", type=int, default=len(EVAL_SEEDS))
     args = parser.parse_args(argv)
@@ -95,8 +101,18 @@ def main(argv: list[str] | None = None) -> int:
             run_dir = args.resume
             config, _, _ = load_checkpoint(run_dir)
             if args.set:
-                raise ValueError("--set cannot change a run being resumed (its config is fixed)")
+                raise ValueError(
+                    "--set cannot change a run being resumed (its config is fixed; "
+                    "--episodes N lengthens it)"
+                )
+            if args.episodes is not None:
+                config = extend(run_dir, args.episodes)
         else:
+            if args.episodes is not None:
+                raise ValueError(
+                    "--episodes lengthens a resumed run; for a new one use --set "
+                    "training.episodes=N"
+                )
             config = configs.apply_overrides(configs.preset(args.preset), args.set)
             run_dir = args.run_dir or Path("runs") / f"{config.preset}-seed{args.seed}"
     except (ValueError, FileNotFoundError) as err:

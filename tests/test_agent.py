@@ -17,7 +17,7 @@ from selfprior_mj.config import Config, SelfPriorConfig, apply_overrides, debug,
 from selfprior_mj.encoder import Decoder, Encoder
 from selfprior_mj.evaluation import load_agent
 from selfprior_mj.self_prior import SelfPrior
-from selfprior_mj.training import Episode, Replay, SelfPriorAgent, train
+from selfprior_mj.training import Episode, Replay, SelfPriorAgent, extend, train
 from selfprior_mj.training.loop import EpisodePlan, collect, make_envs
 
 ENV = tasks.load("sticker_reach")
@@ -350,14 +350,20 @@ def test_a_tiny_run_trains_checkpoints_and_resumes(tmp_path) -> None:
     recorded = json.loads((run / "run.json").read_text())
     assert recorded["seed"] == 0 and "versions" in recorded and "git" in recorded
     assert Config.from_dict(json.loads((run / "config.json").read_text())) == config
-    # Resume with a longer schedule: the checkpoint's counters continue.
-    data = json.loads((run / "config.json").read_text())
-    data["training"]["episodes"] = 6
-    (run / "config.json").write_text(json.dumps(data))
+    # Lengthen the finished run and resume it: the checkpoint's counters continue.
+    with pytest.raises(ValueError, match="trained 4 episodes"):
+        extend(run, 3)
+    assert extend(run, 6) == dataclasses.replace(
+        config, training=dataclasses.replace(config.training, episodes=6)
+    )
+    (extended,) = json.loads((run / "run.json").read_text())["extended"]
+    assert (extended["from"], extended["to"], extended["trained_then"]) == (4, 6, 4)
+    assert json.loads((run / "run.json").read_text())["seed"] == 0
     train(config, run, resume=True, progress=False)
     resumed = torch.load(run / "checkpoint.pt", weights_only=False)
     assert resumed["progress"]["episodes"] == 6 and resumed["progress"]["updates"] == 6
     assert len(list((run / "episodes").glob("*.npz"))) == 6
+    assert json.loads((run / "config.json").read_text())["training"]["episodes"] == 6
     with pytest.raises(FileExistsError, match="resume"):
         train(config, run, seed=0, progress=False)
 

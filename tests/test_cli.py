@@ -67,6 +67,12 @@ def test_train_py_runs_the_debug_preset_then_resumes(tmp_path) -> None:
     assert (run / "evaluation" / "fig8b_efe.png").is_file()
     done = _run("train.py", "--resume", str(run), "--eval-seeds", "1", "--no-video")
     assert done.returncode == 0, done.stderr  # already complete: evaluates and stops
+    done = _run("train.py", "--resume", str(run), "--episodes", "3", "--no-video")
+    assert done.returncode == 2 and "trained 4 episodes" in done.stderr
+    done = _run(
+        "train.py", "--resume", str(run), "--episodes", "6", "--eval-seeds", "1", "--no-video"
+    )
+    assert done.returncode == 0 and "trained 6 episodes" in done.stdout, done.stderr
     done = _run("train.py", "--preset", "debug", "--run-dir", str(run))
     assert done.returncode == 2 and "--resume" in done.stderr
     done = _run("train.py", "--set", "training.episodez=3")

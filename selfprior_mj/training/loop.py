@@ -19,6 +19,7 @@ pipeline-validation preset.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -38,7 +39,7 @@ from selfprior_mj.provenance import run_record
 from selfprior_mj.training.agent import NonFiniteLoss, SelfPriorAgent
 from selfprior_mj.training.replay import Episode, Replay
 
-__all__ = ["collect", "load_checkpoint", "train"]
+__all__ = ["collect", "extend", "load_checkpoint", "train"]
 
 CHECKPOINT = "checkpoint.pt"
 
@@ -180,6 +181,37 @@ def _save_checkpoint(
     partial = run_dir / f".{CHECKPOINT}.partial"
     torch.save(state, partial)
     os.replace(partial, run_dir / CHECKPOINT)
+
+
+def extend(run_dir: str | Path, episodes: int) -> Config:
+    """Lengthens a run's schedule to ``episodes`` in all (the one change a run's config allows:
+    everything else stays as it was trained); ``train(..., resume=True)`` then continues it.
+
+    ``config.json`` gets the new ``training.episodes`` and ``run.json`` an ``extended`` record
+    (from, to, when, git commit), so the run says how it came to its length. Raises
+    ``ValueError`` if ``episodes`` is fewer than the run has already trained.
+    """
+    run_dir = Path(run_dir)
+    config, _, checkpoint = load_checkpoint(run_dir)
+    trained = checkpoint["progress"]["episodes"]
+    if not isinstance(episodes, int) or episodes < trained:
+        raise ValueError(
+            f"{run_dir} has trained {trained} episodes; it can be extended to >= {trained}, "
+            f"not {episodes!r}"
+        )
+    before = config.training.episodes
+    config = dataclasses.replace(
+        config, training=dataclasses.replace(config.training, episodes=episodes)
+    )
+    (run_dir / "config.json").write_text(json.dumps(config.to_dict(), indent=2) + "\n")
+    run = json.loads((run_dir / "run.json").read_text())
+    record = run_record()
+    run.setdefault("extended", []).append(
+        {"from": before, "to": episodes, "trained_then": trained}
+        | {key: record[key] for key in ("command", "started", "git")}
+    )
+    (run_dir / "run.json").write_text(json.dumps(run, indent=2) + "\n")
+    return config
 
 
 def load_checkpoint(
