@@ -13,6 +13,7 @@ import shutil
 import imageio.v3 as iio
 import numpy as np
 import pytest
+import torch
 from PIL import Image
 
 from selfprior_mj.cli import main
@@ -20,6 +21,7 @@ from selfprior_mj.config import apply_overrides, preset
 from selfprior_mj.evaluation import load_agent
 from selfprior_mj.evaluation.evaluate import (
     EVAL_SEED_BASE,
+    agent_policy,
     evaluate_policy,
     evaluation_env,
     random_policy,
@@ -284,6 +286,41 @@ def test_runs_pool_into_the_protocols_outputs(trained_run, tmp_path) -> None:
     for key in ("fig8a", "fig8b", "removal_times"):
         with Image.open(paths[key]) as image:
             assert image.format == "PNG" and min(image.size) > 200
+
+
+def test_sampled_actions_are_seeded_by_the_evaluation_seed(trained_run) -> None:
+    """Sampled evaluation (the policy samples q(a|s), Appendix A.3) is reproducible per seed,
+    differs from the mean action, and leaves torch's global random stream alone."""
+    model = load_agent(trained_run).model
+    mean = agent_policy(model)
+    sampled = agent_policy(model, deterministic=False)
+    seeds = range(2)
+    torch.manual_seed(123)
+    before = torch.rand(1)
+    first = evaluate_policy(sampled, "sticker_reach", seeds, attach_step=5, episode_length=30)
+    torch.manual_seed(123)
+    assert torch.equal(torch.rand(1), before)  # the global stream did not move
+
+    def hands(policy):
+        out = []
+        for k in seeds:
+            env = evaluation_env("sticker_reach", k, attach_step=5, episode_length=30)
+            act, time_step, path = policy(env, k), env.reset(), []
+            while not time_step.last():
+                time_step = env.step(act(time_step))
+                path.append(env.physics.hand_position().copy())
+            out.append(np.array(path))
+        return out
+
+    again, other = hands(sampled), hands(sampled)
+    assert all(np.array_equal(a, b) for a, b in zip(again, other, strict=True))
+    assert not all(np.allclose(a, b) for a, b in zip(again, hands(mean), strict=True))
+    assert (
+        first["episodes"]
+        == evaluate_policy(sampled, "sticker_reach", seeds, attach_step=5, episode_length=30)[
+            "episodes"
+        ]
+    )
 
 
 def test_the_evaluate_command_runs_and_fails_cleanly(trained_run, tmp_path, capsys) -> None:
