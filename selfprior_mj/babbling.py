@@ -6,7 +6,11 @@ The paper's babbling "randomly selects its actions"; it does not say how. Two pr
   step (white noise). With no bias it is the random baseline of every evaluation. A per-dimension
   ``bias`` shifts the draw (then clips): a negative bias on the hand-height action makes the hand
   rest on the skin under its own weight and lift now and then (bias -0.3: mean height ~3 mm,
-  ~20% of frames a full-pressure touch, against 0.5% unbiased), wherever it is.
+  ~20% of frames a full-pressure touch, against 0.5% unbiased), wherever it is. ``rests``
+  ``(p, shortest, longest)`` lets the babbler pause: after each move it starts, with probability
+  ``p``, a rest of a uniformly drawn ``shortest..longest`` steps in which every action is 0 and
+  the arm keeps its pose, as infants' spontaneous movements alternate with stillness (a
+  fraction ``p L / (1 + p L)`` of steps still, ``L`` the mean rest).
 - :class:`SmoothBabbling` draws temporally correlated actions (an Ornstein-Uhlenbeck process,
   clipped to the spec), as infants' spontaneous movements are: a movement persists for tens of
   steps, so the hand sweeps across the skin and rests on it instead of jittering in place. It
@@ -42,6 +46,7 @@ class UniformBabbling:
         action_spec: specs.BoundedArray,
         seed: int | None = None,
         bias: tuple[float, ...] | np.ndarray | None = None,
+        rests: tuple[float, int, int] | None = None,
     ) -> None:
         self._spec = action_spec
         self._rng = np.random.default_rng(seed)
@@ -51,11 +56,25 @@ class UniformBabbling:
                 f"babbling bias needs one value per action dimension {action_spec.shape}, "
                 f"got {self._bias.shape}"
             )
+        if rests is not None:
+            p, shortest, longest = rests
+            if not (0.0 <= p <= 1.0 and 1 <= int(shortest) <= int(longest)):
+                raise ValueError(
+                    "babbling rests are (probability in [0, 1], shortest >= 1, longest >= "
+                    f"shortest) steps, got {tuple(rests)!r}"
+                )
+        self._rests = None if rests is None else (float(rests[0]), int(rests[1]), int(rests[2]))
+        self._resting = 0
 
     def __call__(self, time_step: dm_env.TimeStep) -> np.ndarray:
         """The next action (the time step is ignored: babbling does not look)."""
         spec = self._spec
+        if self._resting > 0:
+            self._resting -= 1
+            return np.zeros(spec.shape, spec.dtype)
         action = self._rng.uniform(spec.minimum, spec.maximum, spec.shape) + self._bias
+        if self._rests is not None and self._rng.random() < self._rests[0]:
+            self._resting = int(self._rng.integers(self._rests[1], self._rests[2] + 1))
         return np.clip(action, spec.minimum, spec.maximum).astype(spec.dtype)
 
 

@@ -181,6 +181,9 @@ class TrainingConfig:
     """Motor babbling: ``uniform`` (white noise) or ``smooth`` (temporally correlated)."""
     babbling_bias: tuple[float, ...] = ()
     """Per-action-dimension shift of uniform babbling (empty: none); see ``babbling.py``."""
+    babbling_rests: tuple[float, ...] = ()
+    """Rests of uniform babbling, ``(p, shortest, longest)``: with probability ``p`` per step
+    the babbler keeps still for ``shortest..longest`` steps (empty: never); see ``babbling.py``."""
     exploration_noise: float = 0.3
     """Gaussian noise added to the policy's actions."""
     replay_episodes: int = 450
@@ -388,7 +391,7 @@ def _parse(text: str, default: Any) -> Any:
         return float(text)
     if isinstance(default, tuple):
         items = [item for item in text.replace("(", "").replace(")", "").split(",") if item]
-        kind = type(default[0]) if default else str
+        kind = type(default[0]) if default else float  # the empty tuples are all numbers
         return tuple(kind(item.strip()) for item in items)
     return text
 
@@ -431,6 +434,18 @@ def validate(config: Config) -> None:
         (0 <= t.policy_fraction <= 1, "training.policy_fraction must lie in [0, 1]"),
         (0 <= t.sticker_fraction <= 1, "training.sticker_fraction must lie in [0, 1]"),
         (t.babbling in ("uniform", "smooth"), "training.babbling must be uniform or smooth"),
+        (
+            not t.babbling_rests
+            or (
+                len(t.babbling_rests) == 3
+                and 0 <= t.babbling_rests[0] <= 1
+                and 1 <= t.babbling_rests[1] <= t.babbling_rests[2]
+            ),
+            (
+                "training.babbling_rests is (probability in [0, 1], shortest >= 1, longest >= "
+                "shortest) steps, or empty"
+            ),
+        ),
         (t.envs >= 1 and t.batch >= 1 and t.length >= 2, "envs, batch >= 1 and length >= 2"),
         (ac.inputs in ("stochastic", "full"), "actor_critic.inputs must be stochastic or full"),
         (ac.gradient in ("dynamics", "reinforce"), "actor_critic.gradient: dynamics or reinforce"),

@@ -14,6 +14,7 @@ from dm_env import test_utils
 
 from selfprior_mj import tasks
 from selfprior_mj.babbling import UniformBabbling
+from selfprior_mj.config import apply_overrides, preset
 
 TASKS = sorted(tasks.SUITE)
 
@@ -347,3 +348,19 @@ def test_evaluation_quantities_come_from_the_task_not_the_observation() -> None:
     }
     assert info["sticker_attached"] and info["hand_to_sticker_distance"] > 0
     assert set(time_step.observation) == {"proprioception", "tactile"}
+
+
+def test_babbling_rests_keep_still_for_the_drawn_lengths_and_bad_ones_say_so() -> None:
+    env = tasks.load("sticker_reach", seed=0)
+    policy = UniformBabbling(env.action_spec(), seed=3, rests=(0.05, 5, 25))
+    time_step = env.reset()
+    still = np.array([not policy(time_step).any() for _ in range(20_000)])
+    edges = np.flatnonzero(np.diff(np.r_[0, still.astype(int), 0]))
+    lengths = edges[1::2] - edges[::2]
+    assert lengths.min() >= 5 and lengths.max() <= 25  # a rest is one uninterrupted run
+    # Starts at p per moving step, mean length 15: a fraction 0.05 * 15 / (1 + 0.05 * 15) still.
+    assert still.mean() == pytest.approx(0.75 / 1.75, abs=0.03)
+    with pytest.raises(ValueError, match="babbling rests"):
+        UniformBabbling(env.action_spec(), seed=0, rests=(0.1, 5, 2))
+    with pytest.raises(ValueError, match="babbling_rests"):
+        apply_overrides(preset("cpu"), ["training.babbling_rests=0.1,0"])

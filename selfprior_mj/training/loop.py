@@ -65,7 +65,9 @@ def _babbler(config: Config, env, seed: int):
     t = config.training
     if t.babbling == "smooth":
         return SmoothBabbling(env.action_spec(), seed)
-    return UniformBabbling(env.action_spec(), seed, t.babbling_bias or None)
+    return UniformBabbling(
+        env.action_spec(), seed, t.babbling_bias or None, tuple(t.babbling_rests) or None
+    )
 
 
 def make_envs(config: Config, seed: int) -> list:
