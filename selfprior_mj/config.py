@@ -292,7 +292,9 @@ def cpu() -> Config:
 
       With these two, on the 16 evaluation seeds: training seed 0 reaches 15 and removes 9
       (``runs/cpu-v4``, the same continued from its model-only run: 14 and 6), seed 1 reaches 7
-      and removes 4; without them (``runs/cpu-v2``) 3 and 3; random babbling 5 and 4.
+      and removes 4, seed 2 3 and 2, seed 3 13 and 8; without them (``runs/cpu-v2``) 3 and 3;
+      random babbling 5 and 4. Seed 2's world model never learned to draw the sticker (decoded
+      0.01 on its taxels, seed 3's 0.67), so its self-prior cannot see it; see the README.
     """
     base = paper()
     return dataclasses.replace(
