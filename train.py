@@ -25,7 +25,11 @@ import numpy as np
 import torch
 
 from selfprior_mj import config as configs
-from selfprior_mj.evaluation.diagnostics import efe_of_scripted_reach, self_prior_by_frame_type
+from selfprior_mj.evaluation.diagnostics import (
+    decoded_sticker,
+    efe_of_scripted_reach,
+    self_prior_by_frame_type,
+)
 from selfprior_mj.evaluation.evaluate import agent_policy, evaluate_policy, random_policy
 from selfprior_mj.evaluation.protocol import ProtocolConfig, evaluate_runs, write_outputs
 from selfprior_mj.training import NonFiniteLoss, extend, load_checkpoint, train
@@ -41,6 +45,14 @@ def _frame_types(agent, config, seeds) -> dict[str, float]:
         agent, config.training.task, seeds, babbling_bias=config.training.babbling_bias or None
     )
     return {f"self_prior/{name}": value["log_prob"] for name, value in result.items()}
+
+
+def _decoded_sticker(agent, config) -> dict[str, float]:
+    """The world model's decoded touch on a visible sticker (1: drawn, 0: ignored)."""
+    result = decoded_sticker(
+        agent, config.training.task, babbling_bias=config.training.babbling_bias or None
+    )
+    return {"world_model/decoded_sticker": result["intensity"]}
 
 
 def _scripted_reach(agent, config, seeds) -> dict[str, float]:
@@ -61,6 +73,7 @@ def _periodic_eval(agent, config, done) -> dict:
         "hours": done["seconds"] / 3600,
         **{k: v for k, v in result.items() if k != "episodes"},
         **_frame_types(agent, config, seeds),
+        **_decoded_sticker(agent, config),
         **_scripted_reach(agent, config, seeds),
     }
 
@@ -165,6 +178,7 @@ def main(argv: list[str] | None = None) -> int:
         "updates": checkpoint["progress"]["updates"],
         "episodes": checkpoint["progress"]["episodes"],
         "self_prior_by_frame_type": _frame_types(agent, config, seeds),
+        **_decoded_sticker(agent, config),
         "efe_of_scripted_reach": {
             travel: efe_of_scripted_reach(agent, config.training.task, seeds[:8], travel=travel)
             for travel in ("lifted", "skin")
@@ -183,6 +197,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f"wrote {run_dir / 'eval.json'}")
     for name, value in report["self_prior_by_frame_type"].items():
         print(f"  {name:<36} {value:8.1f} nats")
+    print(
+        f"  world model's decoded touch on a visible sticker: "
+        f"{report['world_model/decoded_sticker']:.2f} (truth 1; ~0: it ignores the sticker)"
+    )
     for travel, scripted in report["efe_of_scripted_reach"].items():
         print(
             f"  EFE along a scripted reach ({travel}): before {{before:.1f}}, attached "

@@ -4,11 +4,17 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import torch
 from conftest import place_hand
 
 from selfprior_mj import tasks
 from selfprior_mj.config import preset
-from selfprior_mj.evaluation.diagnostics import FRAME_TYPES, _frame_type, self_prior_by_frame_type
+from selfprior_mj.evaluation.diagnostics import (
+    FRAME_TYPES,
+    _frame_type,
+    decoded_sticker,
+    self_prior_by_frame_type,
+)
 from selfprior_mj.training.agent import SelfPriorAgent
 
 
@@ -42,6 +48,34 @@ def test_every_frame_of_the_episodes_is_scored_once() -> None:
     assert set(result) == set(FRAME_TYPES)
     assert sum(r["frames"] for r in result.values()) == 2 * 31
     assert sum(result[f"clean/{k}"]["frames"] for k in ("touch", "no_touch")) >= 2 * 10
+
+
+def test_the_decoded_sticker_reads_the_sticker_taxels_only(monkeypatch) -> None:
+    """A decoder that draws the true frame scores 1, one that never draws the sticker 0."""
+    config = preset("debug")
+    env = tasks.load("sticker_reach")
+    model = SelfPriorAgent(config, env.observation_spec(), env.action_spec())
+    frames = {}
+
+    def truth(sticker_on: bool):
+        def decode(state):
+            physics = frames["env"].physics
+            tactile = torch.as_tensor(physics.tactile(sticker_on=sticker_on))[None]
+            return tactile, torch.zeros(1, 3)
+
+        return decode
+
+    original_load = tasks.load
+
+    def load(*args, **kwargs):
+        frames["env"] = original_load(*args, **kwargs)
+        return frames["env"]
+
+    monkeypatch.setattr(tasks, "load", load)
+    for sticker_on, expected in ((True, 1.0), (False, 0.0)):
+        model.world_model.decode = truth(sticker_on)
+        result = decoded_sticker(model, seeds=[0], episode_length=30, attach_step=10)
+        assert result["frames"] > 0 and result["intensity"] == pytest.approx(expected)
 
 
 def test_the_planner_acts_within_bounds_and_needs_a_cost_the_run_has() -> None:

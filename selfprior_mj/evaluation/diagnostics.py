@@ -35,7 +35,7 @@ from selfprior_mj.evaluation.evaluate import EVAL_SEED_BASE, evaluation_env, scr
 from selfprior_mj.training.agent import SelfPriorAgent
 from selfprior_mj.world_model import LatentState
 
-__all__ = ["FRAME_TYPES", "efe_of_scripted_reach", "self_prior_by_frame_type"]
+__all__ = ["FRAME_TYPES", "decoded_sticker", "efe_of_scripted_reach", "self_prior_by_frame_type"]
 
 FRAME_TYPES = (
     "clean/no_touch",
@@ -99,6 +99,50 @@ def self_prior_by_frame_type(
     return {
         name: {"log_prob": float(np.mean(v)) if v else float("nan"), "frames": len(v)}
         for name, v in scores.items()
+    }
+
+
+@torch.no_grad()
+def decoded_sticker(
+    model: SelfPriorAgent,
+    task: str = "sticker_reach",
+    seeds: range | list[int] = range(4),
+    episode_length: int = 150,
+    attach_step: int = 20,
+    babbling_bias: tuple[float, ...] | None = None,
+) -> dict[str, float]:
+    """Does the world model see the sticker? Over babbling episodes with a sticker, the median of
+    the posterior's decoded touch on the taxels the sticker lights and the hand does not press
+    (the truth there is 1; a model that ignores the sticker decodes ~0 and its self-prior cannot
+    see it: ``cpu`` seed 2 decoded 0.01 from pretraining on and never reached, seed 3 0.67)."""
+    model.eval()
+    device = model.proprio_low.device
+    values: list[float] = []
+    for k in seeds:
+        env = tasks.load(
+            task, seed=EVAL_SEED_BASE + k, attach_step=attach_step, episode_length=episode_length
+        )
+        babble = UniformBabbling(env.action_spec(), EVAL_SEED_BASE + k, babbling_bias or None)
+        time_step = env.reset()
+        state = model.initial_state(1)
+        prev_action = torch.zeros(1, model.n_actions, device=device)
+        while True:
+            _, state = model.step_one(state, prev_action, time_step.observation, time_step.first())
+            if env.task.sticker_attached:
+                physics = env.physics
+                on, off = physics.tactile(sticker_on=True), physics.tactile(sticker_on=False)
+                mask = (on > 0.99) & (off < 0.01)
+                if mask.any():
+                    tactile, _ = model.world_model.decode(state)
+                    values.append(float(tactile[0].cpu().numpy()[mask].mean()))
+            if time_step.last():
+                break
+            action = babble(time_step)
+            prev_action = torch.as_tensor(action, dtype=torch.float32, device=device)[None]
+            time_step = env.step(action)
+    return {
+        "intensity": float(np.median(values)) if values else float("nan"),
+        "frames": len(values),
     }
 
 
