@@ -62,19 +62,17 @@ def _frame_type(env) -> str:
     return "sticker/touch_elsewhere" if hand_touch else "sticker/no_touch"
 
 
-@torch.no_grad()
-def self_prior_by_frame_type(
+def _babbling_frames(
     model: SelfPriorAgent,
-    task: str = "sticker_reach",
-    seeds: range | list[int] = range(8),
-    episode_length: int = 500,
-    attach_step: int = 100,
-    babbling_bias: tuple[float, ...] | None = None,
-) -> dict[str, dict[str, float]]:
-    """Mean (and count) of :math:`\\log \\tilde p(\\hat o_t)` per frame type over babbling
-    episodes with a sticker attached at ``attach_step``."""
+    task: str,
+    seeds: range | list[int],
+    episode_length: int,
+    attach_step: int,
+    babbling_bias: tuple[float, ...] | None,
+):
+    """Yields ``(env, posterior state)`` for every frame of biased-babbling episodes on the
+    evaluation seeds, the sticker attached at ``attach_step`` (the agent's policy is not used)."""
     model.eval()
-    scores: dict[str, list[float]] = {name: [] for name in FRAME_TYPES}
     device = model.proprio_low.device
     for k in seeds:
         env = tasks.load(
@@ -86,16 +84,30 @@ def self_prior_by_frame_type(
         prev_action = torch.zeros(1, model.n_actions, device=device)
         while True:
             _, state = model.step_one(state, prev_action, time_step.observation, time_step.first())
-            embedded = model.world_model.self_prior_input(
-                state, model.config.self_prior.modalities
-            )
-            log_prob = float(model.self_prior.log_prob(embedded)[0])
-            scores[_frame_type(env)].append(log_prob)
+            yield env, state
             if time_step.last():
                 break
             action = babble(time_step)
             prev_action = torch.as_tensor(action, dtype=torch.float32, device=device)[None]
             time_step = env.step(action)
+
+
+@torch.no_grad()
+def self_prior_by_frame_type(
+    model: SelfPriorAgent,
+    task: str = "sticker_reach",
+    seeds: range | list[int] = range(8),
+    episode_length: int = 500,
+    attach_step: int = 100,
+    babbling_bias: tuple[float, ...] | None = None,
+) -> dict[str, dict[str, float]]:
+    """Mean (and count) of :math:`\\log \\tilde p(\\hat o_t)` per frame type over babbling
+    episodes with a sticker attached at ``attach_step``."""
+    scores: dict[str, list[float]] = {name: [] for name in FRAME_TYPES}
+    frames = _babbling_frames(model, task, seeds, episode_length, attach_step, babbling_bias)
+    for env, state in frames:
+        embedded = model.world_model.self_prior_input(state, model.config.self_prior.modalities)
+        scores[_frame_type(env)].append(float(model.self_prior.log_prob(embedded)[0]))
     return {
         name: {"log_prob": float(np.mean(v)) if v else float("nan"), "frames": len(v)}
         for name, v in scores.items()
@@ -115,31 +127,16 @@ def decoded_sticker(
     the posterior's decoded touch on the taxels the sticker lights and the hand does not press
     (the truth there is 1; a model that ignores the sticker decodes ~0 and its self-prior cannot
     see it: ``cpu`` seed 2 decoded 0.01 from pretraining on and never reached, seed 3 0.67)."""
-    model.eval()
-    device = model.proprio_low.device
     values: list[float] = []
-    for k in seeds:
-        env = tasks.load(
-            task, seed=EVAL_SEED_BASE + k, attach_step=attach_step, episode_length=episode_length
-        )
-        babble = UniformBabbling(env.action_spec(), EVAL_SEED_BASE + k, babbling_bias or None)
-        time_step = env.reset()
-        state = model.initial_state(1)
-        prev_action = torch.zeros(1, model.n_actions, device=device)
-        while True:
-            _, state = model.step_one(state, prev_action, time_step.observation, time_step.first())
-            if env.task.sticker_attached:
-                physics = env.physics
-                on, off = physics.tactile(sticker_on=True), physics.tactile(sticker_on=False)
-                mask = (on > 0.99) & (off < 0.01)
-                if mask.any():
-                    tactile, _ = model.world_model.decode(state)
-                    values.append(float(tactile[0].cpu().numpy()[mask].mean()))
-            if time_step.last():
-                break
-            action = babble(time_step)
-            prev_action = torch.as_tensor(action, dtype=torch.float32, device=device)[None]
-            time_step = env.step(action)
+    frames = _babbling_frames(model, task, seeds, episode_length, attach_step, babbling_bias)
+    for env, state in frames:
+        if not env.task.sticker_attached:
+            continue
+        on, off = env.physics.tactile(sticker_on=True), env.physics.tactile(sticker_on=False)
+        mask = (on > 0.99) & (off < 0.01)
+        if mask.any():
+            tactile, _ = model.world_model.decode(state)
+            values.append(float(tactile[0].cpu().numpy()[mask].mean()))
     return {
         "intensity": float(np.median(values)) if values else float("nan"),
         "frames": len(values),
