@@ -92,6 +92,16 @@ def test_world_model_and_imagination_shapes() -> None:
 # -- pairing and boundaries ------------------------------------------------------------------------
 
 
+def test_environments_of_a_run_resumed_late_get_valid_seeds() -> None:
+    """A run resumed at episode 640 asks for env seeds (seed + 7919 * 640) * 1000 + i > 2**32,
+    which dm_control's RandomState refuses (it crashed ``--resume`` past ~540 episodes)."""
+    config = apply_overrides(debug(), ["training.envs=2"])
+    envs = make_envs(config, seed=3 + 7919 * 640)
+    assert len(envs) == 2
+    for env in envs:
+        assert np.isfinite(env.reset().observation["proprioception"]).all()
+
+
 def test_collected_episodes_pair_each_observation_with_the_action_before_it() -> None:
     config = apply_overrides(debug(), ["training.envs=1", "training.episode_length=12"])
     agent = _agent(config)
@@ -533,6 +543,40 @@ def test_the_self_prior_sees_only_the_modalities_it_is_given(modalities) -> None
     }
     metrics = agent.update(batch, np.random.default_rng(0))
     assert math.isfinite(metrics["loss/self_prior"]) and math.isfinite(metrics["efe/self_prior"])
+
+
+def test_a_decoded_self_prior_sees_the_observation_the_state_predicts() -> None:
+    """``representation = "decoded"``: the encoder's embedding of the decoded means, so what the
+    decoders ignore (memory in h they do not draw) cannot reach the self-prior; ``likelihood``
+    is the decoders' input and does not depend on them."""
+    config = apply_overrides(debug(), ["self_prior.representation=decoded"])
+    agent = _agent(config)
+    wm = agent.world_model
+    state = wm.rssm.prior(agent.initial_state(4), torch.zeros(4, agent.n_actions))
+    with torch.no_grad():
+        decoded = agent.self_prior_input(state)
+        expected = wm.encoder(*wm.decoder(wm.rssm.predicted_embedding(state)))
+        likelihood = wm.self_prior_input(state, "touch+proprioception", "likelihood")
+        for p in wm.decoder.tactile.parameters():
+            p.add_(1.0)
+        assert torch.equal(likelihood, wm.self_prior_input(state, "touch+proprioception"))
+        assert not torch.equal(decoded, agent.self_prior_input(state))
+    torch.testing.assert_close(decoded, expected)
+    batch = {
+        "tactile": np.zeros((2, 6, 80, 30), np.float32),
+        "proprioception": np.zeros((2, 6, 3), np.float32),
+        "prev_action": np.zeros((2, 6, 3), np.float32),
+        "is_first": np.eye(6, dtype=bool)[[0, 0]],
+        "sticker": np.array([True, False]),
+        "random": np.array([True, True]),
+    }
+    metrics = agent.update(batch, np.random.default_rng(0))
+    assert math.isfinite(metrics["loss/self_prior"]) and math.isfinite(metrics["efe/self_prior"])
+
+
+def test_unknown_self_prior_representation_says_what_is_valid() -> None:
+    with pytest.raises(ValueError, match="likelihood, decoded"):
+        apply_overrides(debug(), ["self_prior.representation=pixels"])
 
 
 def test_unknown_self_prior_modalities_say_what_is_valid() -> None:

@@ -71,9 +71,12 @@ def _babbler(config: Config, env, seed: int):
 
 
 def make_envs(config: Config, seed: int) -> list:
+    """The run's ``training.envs`` environments; env ``i`` has seed ``(1000 seed + i) mod 2**32``
+    (dm_control's ``RandomState`` takes 32-bit seeds, and a resumed run asks for
+    ``seed + 7919 * episodes``)."""
     t = config.training
     return [
-        tasks.load(t.task, seed=seed * 1000 + i, episode_length=t.episode_length)
+        tasks.load(t.task, seed=(seed * 1000 + i) % 2**32, episode_length=t.episode_length)
         for i in range(t.envs)
     ]
 
