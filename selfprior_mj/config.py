@@ -21,10 +21,13 @@ from typing import Any
 
 MODALITIES = ("touch+proprioception", "touch", "proprioception")
 """What a self-prior can see (``SelfPriorConfig.modalities``)."""
+REPRESENTATIONS = ("likelihood", "decoded")
+"""Which embedding of what it sees it models (``SelfPriorConfig.representation``)."""
 
 __all__ = [
     "MODALITIES",
     "PRESETS",
+    "REPRESENTATIONS",
     "ActorCriticConfig",
     "Config",
     "EFEConfig",
@@ -109,6 +112,15 @@ class SelfPriorConfig:
     """What the self-prior sees (``WorldModel.self_prior_input``): ``touch+proprioception``, the
     likelihood's joint embedding (the paper's multimodal self-prior); ``touch`` or
     ``proprioception`` alone, for the ablation §4.2 argues but does not run."""
+    representation: str = "likelihood"
+    """Which embedding of the observation the flow models (``WorldModel.self_prior_input``):
+    ``likelihood``, :math:`\\hat o_t = \\mathrm{Linear}([h_t, s_t])`, the input of the decoders;
+    ``decoded``, the encoder's embedding of the decoded mean observation,
+    :math:`e(\\bar o_t)` with :math:`\\bar o_t = \\mathrm{dec}(\\hat o_t)`. Both are functions of the
+    latent state, so training (posterior states) and imagination (prior states) see one
+    function. ``likelihood`` also carries what the deterministic state remembers and the decoders
+    ignore (a sticker the hand now hides); ``decoded`` keeps only what the state predicts the
+    skin and joints feel. A single modality always goes through its decoded mean."""
 
 
 @dataclass(frozen=True)
@@ -455,6 +467,10 @@ def validate(config: Config) -> None:
         (0 <= config.self_prior.sticker_fraction <= 1, "self_prior.sticker_fraction in [0, 1]"),
         (0 <= config.rssm.kl_balance <= 1, "rssm.kl_balance must lie in [0, 1]"),
         (config.self_prior.episodes in ("all", "random"), "self_prior.episodes: all or random"),
+        (
+            config.self_prior.representation in REPRESENTATIONS,
+            f"self_prior.representation must be one of {', '.join(REPRESENTATIONS)}",
+        ),
         (
             config.self_prior.modalities in MODALITIES,
             f"self_prior.modalities must be one of {', '.join(MODALITIES)}",

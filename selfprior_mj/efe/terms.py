@@ -10,7 +10,8 @@ Each term is a named component with a weight (``EFEConfig``); a weight of 0 skip
 computation. The action-entropy term belongs to the policy and is applied in the actor's loss.
 
 - ``self_prior``: :math:`-\log \tilde p_\xi(\hat o)` of the imagined state's embedded observation
-  (or of one modality's, ``SelfPriorConfig.modalities``).
+  (or of one modality's, ``SelfPriorConfig.modalities``; which embedding:
+  ``SelfPriorConfig.representation``).
 - ``extrinsic``: :math:`-\log \tilde p(o)` under a fixed :class:`PreferredPrior` the user passes,
   evaluated on the decoded observation means.
 - ``information_gain``: :math:`-D_{KL}[q(s | h, \hat o) \| p(s | h)]`, the posterior the model would
@@ -62,6 +63,7 @@ class ExpectedFreeEnergy:
         preferred_prior: PreferredPrior | None = None,
         privileged_head: torch.nn.Module | None = None,
         modalities: str = "touch+proprioception",
+        representation: str = "likelihood",
     ) -> None:
         if config.extrinsic > 0 and preferred_prior is None:
             raise ValueError("efe.extrinsic > 0 needs a preferred_prior (a fixed distribution)")
@@ -73,6 +75,7 @@ class ExpectedFreeEnergy:
         self.preferred_prior = preferred_prior
         self.privileged_head = privileged_head
         self.modalities = modalities
+        self.representation = representation
 
     def terms(self, state: LatentState) -> dict[str, Tensor]:
         """Each active term (unweighted), shape of the state's batch dims."""
@@ -80,7 +83,7 @@ class ExpectedFreeEnergy:
         embedding = rssm.predicted_embedding(state)
         terms: dict[str, Tensor] = {}
         if config.self_prior > 0:
-            seen = self.world_model.self_prior_input(state, self.modalities)
+            seen = self.world_model.self_prior_input(state, self.modalities, self.representation)
             terms["self_prior"] = -self.self_prior.log_prob(seen)
         if config.extrinsic > 0:
             tactile, proprioception = self.world_model.decoder(embedding)

@@ -106,7 +106,7 @@ def self_prior_by_frame_type(
     scores: dict[str, list[float]] = {name: [] for name in FRAME_TYPES}
     frames = _babbling_frames(model, task, seeds, episode_length, attach_step, babbling_bias)
     for env, state in frames:
-        embedded = model.world_model.self_prior_input(state, model.config.self_prior.modalities)
+        embedded = model.self_prior_input(state)
         scores[_frame_type(env)].append(float(model.self_prior.log_prob(embedded)[0]))
     return {
         name: {"log_prob": float(np.mean(v)) if v else float("nan"), "frames": len(v)}

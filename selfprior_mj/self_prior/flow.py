@@ -6,7 +6,11 @@ r"""The self-prior :math:`\tilde p_\xi(o)` (§3.2, Eq. 15): a zuko neural spline
 multimodal self-prior). It is trained on :math:`\hat o_t` of real replay frames (posterior
 states, gradients stopped) and evaluated in imagination on :math:`\hat o_t` of imagined (prior)
 states: one function, so the density seen in training is the one used for planning. The
-encoder's own embedding would not do: imagination has no observation to encode.
+encoder's own embedding would not do: imagination has no observation to encode. With
+``SelfPriorConfig.representation = "decoded"`` the flow models instead the encoder's embedding of
+the observation the state predicts, :math:`e(\mathrm{dec}(\hat o_t))`: still one function of the
+latent state, but blind to what the state remembers and the decoders do not draw (a sticker the
+hand hides reads as a clean touch).
 
 **Standardisation.** zuko's splines act on [-5, 5] and are the identity outside, so each feature
 is standardised by running statistics of the training data and softly bounded,

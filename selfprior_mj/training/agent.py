@@ -112,6 +112,7 @@ class SelfPriorAgent(nn.Module):
             preferred_prior,
             self.privileged_head,
             config.self_prior.modalities,
+            config.self_prior.representation,
         )
         self.register_buffer("return_scale", torch.tensor(1.0))
         wm_params = list(self.world_model.parameters())
@@ -131,6 +132,12 @@ class SelfPriorAgent(nn.Module):
 
     def features(self, state: LatentState) -> Tensor:
         return state.features(self.config.actor_critic.inputs)
+
+    def self_prior_input(self, state: LatentState) -> Tensor:
+        """What the self-prior scores for ``state`` (``WorldModel.self_prior_input`` with this
+        run's ``self_prior.modalities`` and ``representation``)."""
+        sp = self.config.self_prior
+        return self.world_model.self_prior_input(state, sp.modalities, sp.representation)
 
     def initial_state(self, batch: int) -> LatentState:
         return self.world_model.rssm.initial(batch, self.proprio_low.device)
@@ -243,9 +250,7 @@ class SelfPriorAgent(nn.Module):
         device = self.proprio_low.device
         metrics: dict[str, float] = {}
         with torch.no_grad():
-            embedded = self.world_model.self_prior_input(
-                posterior, self.config.self_prior.modalities
-            )
+            embedded = self.self_prior_input(posterior)
         sticker = torch.as_tensor(sticker_episodes, device=device)[:, None].expand(
             embedded.shape[:2]
         )

@@ -170,19 +170,28 @@ class WorldModel(nn.Module):
         """Tactile and (normalised) proprioception means of :math:`p(o | h, s)`."""
         return self.decoder(self.rssm.predicted_embedding(state))
 
-    def self_prior_input(self, state: LatentState, modalities: str) -> Tensor:
+    def self_prior_input(
+        self, state: LatentState, modalities: str, representation: str = "likelihood"
+    ) -> Tensor:
         r"""What the self-prior models for a latent state, the same function on posterior
         states (training, Eq. 15) and imagined ones (EFE):
 
-        - ``touch+proprioception``: the embedded observation :math:`\hat o_t`, which carries
-          both modalities (the paper's multimodal self-prior);
+        - ``touch+proprioception`` (the paper's multimodal self-prior): with ``representation =
+          "likelihood"`` the embedded observation :math:`\hat o_t` itself; with ``"decoded"`` the
+          encoder's embedding of its decoded means, :math:`e(\mathrm{dec}(\hat o_t))`, the
+          integrated observation embedding of §4.2 applied to the observation the state
+          predicts;
         - ``touch`` / ``proprioception``: the encoder's embedding of that modality's decoded
           mean alone (the ablation of §4.2: a self-prior that cannot see where the hand is).
         """
         embedded = self.rssm.predicted_embedding(state)
-        if modalities == "touch+proprioception":
+        if modalities == "touch+proprioception" and representation == "likelihood":
             return embedded
+        if representation not in ("likelihood", "decoded"):
+            raise ValueError(f"unknown self-prior representation {representation!r}")
         tactile, proprioception = self.decoder(embedded)
+        if modalities == "touch+proprioception":
+            return self.encoder(tactile, proprioception)
         if modalities == "touch":
             return self.encoder.embed_touch(tactile)
         if modalities == "proprioception":
