@@ -13,6 +13,7 @@ from selfprior_mj.evaluation.diagnostics import (
     FRAME_TYPES,
     _frame_type,
     decoded_sticker,
+    self_prior_by_distance,
     self_prior_by_frame_type,
 )
 from selfprior_mj.training.agent import SelfPriorAgent
@@ -132,3 +133,19 @@ def test_the_scripted_reach_diagnostic_scores_every_phase() -> None:
         assert np.isfinite(episode[key]), key
     assert np.isfinite(episode["imagined_reach"]) and np.isfinite(episode["imagined_still"])
     assert result["reach_pays"] in (0.0, 1.0)
+
+
+def test_the_distance_probe_holds_the_hand_where_asked_and_reads_the_actor() -> None:
+    """The hand is held pressed at each requested distance (within the probe's 1.5 mm; removal
+    off), and an actor whose mean action is to keep still moves it by exactly 0 mm."""
+    config = preset("debug")
+    env = tasks.load("sticker_reach")
+    model = SelfPriorAgent(config, env.observation_spec(), env.action_spec())
+    model.self_prior.update_statistics(model.self_prior.mean[None].repeat(2, 1) + 1.0)
+    model.actor.forward = lambda features, deterministic=False: torch.zeros(len(features), 3)
+    result = self_prior_by_distance(model, seeds=[0, 1], distances_mm=(0, 6, 12), hold=3)
+    assert result["distances_mm"] == [0.0, 6.0, 12.0]
+    assert result["episodes"] == [2, 2, 2]
+    np.testing.assert_allclose(result["held_at_mm"], [0, 6, 12], atol=1.6)
+    assert result["approach_mm"] == [0.0, 0.0, 0.0]
+    assert np.isfinite(result["log_prob"]).all()

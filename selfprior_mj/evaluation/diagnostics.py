@@ -31,11 +31,22 @@ import torch
 
 from selfprior_mj import tasks
 from selfprior_mj.babbling import UniformBabbling
-from selfprior_mj.evaluation.evaluate import EVAL_SEED_BASE, evaluation_env, scripted_reach
+from selfprior_mj.evaluation.evaluate import (
+    EVAL_SEED_BASE,
+    evaluation_env,
+    lattice_step_towards,
+    scripted_reach,
+)
 from selfprior_mj.training.agent import SelfPriorAgent
 from selfprior_mj.world_model import LatentState
 
-__all__ = ["FRAME_TYPES", "decoded_sticker", "efe_of_scripted_reach", "self_prior_by_frame_type"]
+__all__ = [
+    "FRAME_TYPES",
+    "decoded_sticker",
+    "efe_of_scripted_reach",
+    "self_prior_by_distance",
+    "self_prior_by_frame_type",
+]
 
 FRAME_TYPES = (
     "clean/no_touch",
@@ -140,6 +151,97 @@ def decoded_sticker(
     return {
         "intensity": float(np.median(values)) if values else float("nan"),
         "frames": len(values),
+    }
+
+
+@torch.no_grad()
+def self_prior_by_distance(
+    model: SelfPriorAgent,
+    task: str = "sticker_reach",
+    seeds: range | list[int] = range(8),
+    distances_mm: tuple[float, ...] = (0, 3, 6, 9, 12, 15, 20, 30),
+    hold: int = 6,
+    max_steps: int = 150,
+) -> dict:
+    """What the self-prior and the actor make of the hand pressed on the skin at a distance from
+    the sticker (evaluation only).
+
+    Per evaluation seed and distance ``d``: the sticker goes on at step 5; a scripted hand
+    (:func:`~selfprior_mj.evaluation.evaluate.lattice_step_towards`) slides on the skin to the
+    point ``d`` mm from the sticker's centre on the line towards where the hand was, and stays
+    (the task's removal is switched off for the probe, so ``d <= 10`` mm does not remove it).
+    The model filters every frame; at the ``hold``-th frame within 1.5 mm of the point:
+
+    - ``log_prob``: the self-prior's log-density of the posterior state;
+    - ``approach_mm``: how far the actor's mean action would move the hand towards the sticker
+      (mm, > 0 towards it).
+
+    Returns per-distance medians over the seeds whose point the hand reached (``episodes``),
+    with the 3-D hand-sticker distance where it was held (``held_at_mm``).
+    Reaching and removal need ``log_prob`` to rise all the way to ``d = 0`` and ``approach_mm``
+    to stay positive down to the 10 mm of reach; a plateau or a sign change beyond 10 mm is
+    where a policy parks beside the sticker.
+    """
+    model.eval()
+    device = model.proprio_low.device
+    rows: dict[float, list[tuple[float, ...]]] = {float(d): [] for d in distances_mm}
+    for k in seeds:
+        for d, scored in rows.items():
+            env = evaluation_env(task, k, attach_step=5, episode_length=max_steps)
+            # the probe holds the hand in reach for as long as it likes: no removal
+            env.task.removal_steps = 10**9
+            physics = env.physics
+            time_step = env.reset()
+            state = model.initial_state(1)
+            prev_action = torch.zeros(1, model.n_actions, device=device)
+            target, held = None, 0
+            while not time_step.last():
+                _, state = model.step_one(
+                    state, prev_action, time_step.observation, time_step.first()
+                )
+                if env.task.sticker_attached and target is None:
+                    sticker = physics.sticker_position()
+                    away = physics.hand_position()[:2] - sticker
+                    away = away / max(float(np.linalg.norm(away)), 1e-9)
+                    target = (*(sticker + away * d / 1000), 0.0)
+                if target is not None:
+                    u, v, w = physics.hand_position()
+                    held += math.hypot(u - target[0], v - target[1]) < 1.5e-3 and w < 1e-3
+                    if held == hold:
+                        break
+                action = (
+                    lattice_step_towards(env, target)
+                    if target is not None
+                    else np.zeros(model.n_actions)
+                )
+                prev_action = torch.as_tensor(action, dtype=torch.float32, device=device)[None]
+                time_step = env.step(action)
+            if held < hold:
+                continue  # the point is off the workspace or the grid
+            log_prob = float(model.self_prior.log_prob(model.self_prior_input(state))[0])
+            mean_action = model.actor(model.features(state), deterministic=True)[0].cpu().numpy()
+            before = env.task.hand_to_sticker_distance(physics)
+            start, joints = physics.joint_positions(), physics.controlled_joints
+            physics.set_joint_positions(
+                np.clip(start + joints.step_sizes * mean_action, joints.low, joints.high)
+            )
+            moved = (
+                env.task.hand_to_sticker_distance(physics)
+                if env.task.pose_is_valid(physics)
+                else before
+            )
+            physics.set_joint_positions(start)
+            scored.append((log_prob, 1000 * (before - moved), 1000 * before))
+
+    def median(column: int) -> list[float]:
+        return [float(np.median([r[column] for r in v])) if v else math.nan for v in rows.values()]
+
+    return {
+        "distances_mm": list(rows),
+        "log_prob": median(0),
+        "approach_mm": median(1),
+        "held_at_mm": median(2),
+        "episodes": [len(v) for v in rows.values()],
     }
 
 

@@ -31,6 +31,7 @@ __all__ = [
     "agent_policy",
     "evaluate_policy",
     "evaluation_env",
+    "lattice_step_towards",
     "load_agent",
     "random_policy",
     "run_episode",
@@ -308,6 +309,34 @@ def random_policy(env: dm_env.Environment, k: int) -> Callable[[dm_env.TimeStep]
     return UniformBabbling(env.action_spec(), seed=EVAL_SEED_BASE + k)
 
 
+_LATTICE = (-1.0, -0.5, 0.0, 0.5, 1.0)
+
+
+def lattice_step_towards(
+    env: dm_env.Environment, target: tuple[float, float, float]
+) -> np.ndarray:
+    """The action of a lattice (-1, -0.5, 0, 0.5, 1 per joint) whose valid pose brings the hand
+    centre closest to ``target = (u, v, w)`` in grid coordinates (m); zeros if none is valid.
+    Reads the true state: for scripted, evaluation-only policies."""
+    task, physics = env.task, env.physics
+    joints = physics.controlled_joints
+    lattice = np.array(list(itertools.product(_LATTICE, repeat=len(joints))))
+    start = physics.joint_positions()
+    best, best_distance = np.zeros(len(joints)), math.inf
+    for action in lattice:
+        physics.set_joint_positions(
+            np.clip(start + joints.step_sizes * action, joints.low, joints.high)
+        )
+        if task.pose_is_valid(physics):
+            u, v, w = physics.hand_position()
+            # a hair of effort cost: among equally close poses, the smallest move
+            distance = math.dist((u, v, w), target) + 1e-4 * float(np.abs(action).sum())
+            if distance < best_distance:
+                best, best_distance = action, distance
+    physics.set_joint_positions(start)
+    return best
+
+
 def scripted_reach(
     env: dm_env.Environment, k: int, travel: str = "lifted"
 ) -> Callable[[dm_env.TimeStep], np.ndarray]:
@@ -326,30 +355,15 @@ def scripted_reach(
         raise ValueError(f"travel must be lifted or skin, got {travel!r}")
     task, physics = env.task, env.physics
     joints = physics.controlled_joints
-    lattice = np.array(list(itertools.product((-1.0, -0.5, 0.0, 0.5, 1.0), repeat=len(joints))))
 
     def act(time_step: dm_env.TimeStep) -> np.ndarray:
         if not task.sticker_attached:
             return np.zeros(len(joints))
-        start = physics.joint_positions()
         su, sv = physics.sticker_position()
         u, v, _ = physics.hand_position()
         over = math.hypot(u - su, v - sv) <= physics.hand_radius
         lift = travel == "lifted" and not over
         target_height = 1.2 * physics.tactile_grid.touch_range if lift else 0.0
-        best, best_distance = np.zeros(len(joints)), math.inf
-        for action in lattice:
-            physics.set_joint_positions(
-                np.clip(start + joints.step_sizes * action, joints.low, joints.high)
-            )
-            if task.pose_is_valid(physics):
-                u, v, w = physics.hand_position()
-                # a hair of effort cost: among equally close poses, the smallest move
-                distance = math.sqrt((u - su) ** 2 + (v - sv) ** 2 + (w - target_height) ** 2)
-                distance += 1e-4 * float(np.abs(action).sum())
-                if distance < best_distance:
-                    best, best_distance = action, distance
-        physics.set_joint_positions(start)
-        return best
+        return lattice_step_towards(env, (su, sv, target_height))
 
     return act
