@@ -28,6 +28,7 @@ from selfprior_mj import config as configs
 from selfprior_mj.evaluation.diagnostics import (
     decoded_sticker,
     efe_of_scripted_reach,
+    self_prior_by_distance,
     self_prior_by_frame_type,
 )
 from selfprior_mj.evaluation.evaluate import agent_policy, evaluate_policy, random_policy
@@ -183,6 +184,11 @@ def main(argv: list[str] | None = None) -> int:
             travel: efe_of_scripted_reach(agent, config.training.task, seeds[:8], travel=travel)
             for travel in ("lifted", "skin")
         },
+        "self_prior_by_distance": (
+            self_prior_by_distance(agent, config.training.task, seeds[:8])
+            if config.efe.self_prior > 0
+            else {}
+        ),
     }
     (run_dir / "eval.json").write_text(json.dumps(report, indent=2) + "\n")
     print(
@@ -207,6 +213,21 @@ def main(argv: list[str] | None = None) -> int:
             "{attached:.1f}, after removal {after:.1f} (never stickered "
             "{after_never_attached:.1f}); reaching pays in imagination in {pays:.0%} of "
             "episodes".format(**scripted, pays=scripted["reach_pays"])
+        )
+    by_distance = report["self_prior_by_distance"]
+    if by_distance:
+        print("  hand held on the skin d mm from the sticker: self-prior log p / actor's approach")
+        print(
+            "    "
+            + "  ".join(
+                f"{d:.0f} mm: {p:+.1f} / {a:+.1f} mm"
+                for d, p, a in zip(
+                    by_distance["distances_mm"],
+                    by_distance["log_prob"],
+                    by_distance["approach_mm"],
+                    strict=True,
+                )
+            )
         )
     # The protocol of Fig. 8 on the same seeds: EFE per step, figures, CSV (evaluation/).
     protocol = evaluate_runs([run_dir], ProtocolConfig(seeds=tuple(seeds)), progress=False)

@@ -64,6 +64,7 @@ def test_train_py_runs_the_debug_preset_then_resumes(tmp_path) -> None:
     report = json.loads((run / "eval.json").read_text())
     assert set(report) >= {"trained", "untrained", "random", "training_hours", "updates"}
     assert "self_prior/sticker/hidden" in report["self_prior_by_frame_type"]
+    assert len(report["self_prior_by_distance"]["log_prob"]) == 8
     assert (run / "evaluation" / "fig8b_efe.png").is_file()
     done = _run("train.py", "--resume", str(run), "--eval-seeds", "1", "--no-video")
     assert done.returncode == 0, done.stderr  # already complete: evaluates and stops
