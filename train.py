@@ -81,7 +81,7 @@ def _periodic_eval(agent, config, done) -> dict:
 
 def _summary(name: str, result: dict) -> str:
     return (
-        f"  {name:<10} reach {100 * result['reach_rate']:5.1f}%   removal "
+        f"  {name:<15} reach {100 * result['reach_rate']:5.1f}%   removal "
         f"{100 * result['removal_rate']:5.1f}%   hand over the grid "
         f"{100 * result['on_grid']:4.1f}% of steps"
     )
@@ -172,8 +172,14 @@ def main(argv: list[str] | None = None) -> int:
     _, agent, checkpoint = load_checkpoint(run_dir)
     baseline = json.loads((run_dir / "eval_baselines.json").read_text())
     trained = evaluate_policy(agent_policy(agent), config.training.task, seeds)
+    # Appendix A.3: the policy network outputs a Gaussian "and samples from this distribution";
+    # the mean action is the noise-free view of the same policy. Both are reported.
+    sampled = evaluate_policy(
+        agent_policy(agent, deterministic=False), config.training.task, seeds
+    )
     report = {
         "trained": trained,
+        "trained_sampled": sampled,
         **baseline,
         "training_hours": checkpoint["progress"]["seconds"] / 3600,
         "updates": checkpoint["progress"]["updates"],
@@ -198,7 +204,7 @@ def main(argv: list[str] | None = None) -> int:
     print(
         f"evaluation on {len(seeds)} seeds (sticker at step 100, reach/removal within 400 steps):"
     )
-    for name in ("trained", "untrained", "random"):
+    for name in ("trained", "trained_sampled", "untrained", "random"):
         print(_summary(name, report[name]))
     print(f"wrote {run_dir / 'eval.json'}")
     for name, value in report["self_prior_by_frame_type"].items():

@@ -62,7 +62,14 @@ def test_train_py_runs_the_debug_preset_then_resumes(tmp_path) -> None:
     assert done.returncode == 0, done.stderr
     assert "trained 4 episodes" in done.stdout and (run / "eval.json").is_file()
     report = json.loads((run / "eval.json").read_text())
-    assert set(report) >= {"trained", "untrained", "random", "training_hours", "updates"}
+    assert set(report) >= {
+        "trained",
+        "trained_sampled",
+        "untrained",
+        "random",
+        "training_hours",
+        "updates",
+    }
     assert "self_prior/sticker/hidden" in report["self_prior_by_frame_type"]
     assert len(report["self_prior_by_distance"]["log_prob"]) == 8
     assert (run / "evaluation" / "fig8b_efe.png").is_file()
