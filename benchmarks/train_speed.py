@@ -7,6 +7,7 @@ agent's acting step at batch 1 (encode, posterior, actor; without and with scori
 EFE). Medians of ``--repeats`` after one warm-up.
 
     python benchmarks/train_speed.py [--presets cpu paper] [--threads 1] [--device cpu]
+    python benchmarks/train_speed.py --presets cpu --set self_prior.representation=decoded
 
 Issue 4's target: acting <= 1 ms at batch 1.
 """
@@ -21,7 +22,7 @@ import numpy as np
 import torch
 
 from selfprior_mj import tasks
-from selfprior_mj.config import preset
+from selfprior_mj.config import apply_overrides, preset
 from selfprior_mj.evaluation.evaluate import Agent
 from selfprior_mj.training.agent import SelfPriorAgent
 from selfprior_mj.training.loop import EpisodePlan, collect, make_envs
@@ -44,11 +45,20 @@ def main() -> int:
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="SECTION.FIELD=VALUE",
+        help="override a config value of every preset timed (repeatable), as train.py does",
+    )
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     print(f"torch {torch.__version__}, {args.threads} thread(s), device {args.device}")
+    if args.set:
+        print("overrides: " + ", ".join(args.set))
     for name in args.presets:
-        config = preset(name)
+        config = apply_overrides(preset(name), args.set)
         envs = make_envs(config, seed=0)[:2]
         env = envs[0]
         agent = SelfPriorAgent(config, env.observation_spec(), env.action_spec()).to(args.device)
