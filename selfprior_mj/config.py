@@ -307,6 +307,11 @@ def cpu() -> Config:
       and removes 4, seed 2 3 and 2, seed 3 13 and 8; without them (``runs/cpu-v2``) 3 and 3;
       random babbling 5 and 4. Seed 2's world model never learned to draw the sticker (decoded
       0.01 on its taxels, seed 3's 0.67), so its self-prior cannot see it; see the README.
+
+    Measured, not yet adopted (seed 0 with them has not been run): ``rssm.tactile_std = 0.5``
+    makes seed 2's model draw the sticker (decoded 0.81) and, with 640 episodes, seed 2 reaches 15
+    and removes 12 (sampled 16 and 14) in 96 min of shared-core training; it leaves seed 1 as
+    it was (7 and 2 at 640). More episodes alone: seed 3 removes 8, 11, 12 at 480, 640, 800.
     """
     base = paper()
     return dataclasses.replace(
