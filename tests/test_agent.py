@@ -511,6 +511,21 @@ def test_the_actor_learns_to_approach_a_target_in_a_known_world(gradient, update
     assert cosine[far].median() > 0.9, float(cosine[far].median())
 
 
+def _assert_one_update_scores_the_self_prior(agent: SelfPriorAgent) -> None:
+    """One update on a tiny batch (a sticker and a clean babbling sequence) gives finite
+    self-prior loss and EFE term."""
+    batch = {
+        "tactile": np.zeros((2, 6, 80, 30), np.float32),
+        "proprioception": np.zeros((2, 6, 3), np.float32),
+        "prev_action": np.zeros((2, 6, 3), np.float32),
+        "is_first": np.eye(6, dtype=bool)[[0, 0]],
+        "sticker": np.array([True, False]),
+        "random": np.array([True, True]),
+    }
+    metrics = agent.update(batch, np.random.default_rng(0))
+    assert math.isfinite(metrics["loss/self_prior"]) and math.isfinite(metrics["efe/self_prior"])
+
+
 @pytest.mark.parametrize("modalities", ["touch+proprioception", "touch", "proprioception"])
 def test_the_self_prior_sees_only_the_modalities_it_is_given(modalities) -> None:
     """Touch-only (the ablation of §4.2) must not depend on where the decoded hand is, nor
@@ -533,16 +548,7 @@ def test_the_self_prior_sees_only_the_modalities_it_is_given(modalities) -> None
         assert torch.equal(before, wm.rssm.predicted_embedding(state))
     assert torch.equal(before, after_proprio) == (modalities != "proprioception")
     assert torch.equal(after_proprio, after_touch) == (modalities != "touch")
-    batch = {
-        "tactile": np.zeros((2, 6, 80, 30), np.float32),
-        "proprioception": np.zeros((2, 6, 3), np.float32),
-        "prev_action": np.zeros((2, 6, 3), np.float32),
-        "is_first": np.eye(6, dtype=bool)[[0, 0]],
-        "sticker": np.array([True, False]),
-        "random": np.array([True, True]),
-    }
-    metrics = agent.update(batch, np.random.default_rng(0))
-    assert math.isfinite(metrics["loss/self_prior"]) and math.isfinite(metrics["efe/self_prior"])
+    _assert_one_update_scores_the_self_prior(agent)
 
 
 def test_a_decoded_self_prior_sees_the_observation_the_state_predicts() -> None:
@@ -562,16 +568,7 @@ def test_a_decoded_self_prior_sees_the_observation_the_state_predicts() -> None:
         assert torch.equal(likelihood, wm.self_prior_input(state, "touch+proprioception"))
         assert not torch.equal(decoded, agent.self_prior_input(state))
     torch.testing.assert_close(decoded, expected)
-    batch = {
-        "tactile": np.zeros((2, 6, 80, 30), np.float32),
-        "proprioception": np.zeros((2, 6, 3), np.float32),
-        "prev_action": np.zeros((2, 6, 3), np.float32),
-        "is_first": np.eye(6, dtype=bool)[[0, 0]],
-        "sticker": np.array([True, False]),
-        "random": np.array([True, True]),
-    }
-    metrics = agent.update(batch, np.random.default_rng(0))
-    assert math.isfinite(metrics["loss/self_prior"]) and math.isfinite(metrics["efe/self_prior"])
+    _assert_one_update_scores_the_self_prior(agent)
 
 
 def test_unknown_self_prior_representation_says_what_is_valid() -> None:
