@@ -117,8 +117,7 @@ def self_prior_by_frame_type(
     scores: dict[str, list[float]] = {name: [] for name in FRAME_TYPES}
     frames = _babbling_frames(model, task, seeds, episode_length, attach_step, babbling_bias)
     for env, state in frames:
-        embedded = model.self_prior_input(state)
-        scores[_frame_type(env)].append(float(model.self_prior.log_prob(embedded)[0]))
+        scores[_frame_type(env)].append(float(model.self_prior_log_prob(state)[0]))
     return {
         name: {"log_prob": float(np.mean(v)) if v else float("nan"), "frames": len(v)}
         for name, v in scores.items()
@@ -218,7 +217,7 @@ def self_prior_by_distance(
                 time_step = env.step(action)
             if held < hold:
                 continue  # the point is off the workspace or the grid
-            log_prob = float(model.self_prior.log_prob(model.self_prior_input(state))[0])
+            log_prob = float(model.self_prior_log_prob(state)[0])
             mean_action = model.actor(model.features(state), deterministic=True)[0].cpu().numpy()
             before = env.task.hand_to_sticker_distance(physics)
             start, joints = physics.joint_positions(), physics.controlled_joints

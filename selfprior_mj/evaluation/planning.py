@@ -33,7 +33,7 @@ def _cost_of(model: SelfPriorAgent, cost: str) -> Callable[[LatentState], Tensor
             raise ValueError("cost='privileged' needs a run of the privileged preset")
         return lambda s: model.privileged_head(torch.cat([s.h, s.s], -1)).squeeze(-1)
     if cost == "self_prior":
-        return lambda s: -model.self_prior.log_prob(model.self_prior_input(s))
+        return lambda s: -model.self_prior_log_prob(s)
     raise ValueError(f"cost must be 'privileged' or 'self_prior', got {cost!r}")
 
 

@@ -139,6 +139,11 @@ class SelfPriorAgent(nn.Module):
         sp = self.config.self_prior
         return self.world_model.self_prior_input(state, sp.modalities, sp.representation)
 
+    def self_prior_log_prob(self, state: LatentState) -> Tensor:
+        """:math:`\\log \\tilde p(\\hat o)` of ``state`` under the self-prior (Eq. 15's density),
+        on the representation the flow is trained on."""
+        return self.self_prior.log_prob(self.self_prior_input(state))
+
     def initial_state(self, batch: int) -> LatentState:
         return self.world_model.rssm.initial(batch, self.proprio_low.device)
 
