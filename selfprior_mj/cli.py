@@ -394,11 +394,18 @@ def add_grid_arguments(parser: argparse.ArgumentParser) -> None:
 def actor_offline(args: argparse.Namespace) -> int:
     """Trains a (fresh) actor and utility on a run's frozen models and reports reaching."""
     import torch
+    from tqdm.auto import tqdm
 
     from selfprior_mj.training.offline import train_actor_offline
 
+    def report(r: dict) -> None:
+        tqdm.write(
+            f"  after {r['updates']:>6} updates: reach {100 * r['reach_rate']:5.1f}%  removal "
+            f"{100 * r['removal_rate']:5.1f}%  hand over the grid {100 * r['on_grid']:4.1f}%"
+        )
+
     torch.set_num_threads(args.threads)
-    records = train_actor_offline(
+    train_actor_offline(
         args.run,
         args.updates,
         fresh=not args.keep_actor,
@@ -406,12 +413,8 @@ def actor_offline(args: argparse.Namespace) -> int:
         eval_every=args.eval_every,
         seeds=range(args.seeds),
         progress=not args.quiet,
+        report=report,
     )
-    for r in records:
-        print(
-            f"  after {r['updates']:>6} updates: reach {100 * r['reach_rate']:5.1f}%  removal "
-            f"{100 * r['removal_rate']:5.1f}%  hand over the grid {100 * r['on_grid']:4.1f}%"
-        )
     return 0
 
 

@@ -111,8 +111,9 @@ def test_actor_offline_trains_only_the_actor_and_utility(tmp_path, capsys) -> No
     before = sorted(p.name for p in run.rglob("*"))
     _, agent, _ = load_checkpoint(run)
     frozen = {k: v.clone() for k, v in agent.world_model.state_dict().items()}
-    records = train_actor_offline(run, 2, seeds=[0], progress=False)
-    assert [r["updates"] for r in records] == [0, 2]
+    reported: list[dict] = []
+    records = train_actor_offline(run, 2, seeds=[0], progress=False, report=reported.append)
+    assert [r["updates"] for r in records] == [0, 2] and reported == records
     assert sorted(p.name for p in run.rglob("*")) == before
     _, again, _ = load_checkpoint(run)
     assert all(torch.equal(again.world_model.state_dict()[k], v) for k, v in frozen.items())

@@ -13,7 +13,7 @@ Nothing is written to the run directory.
 from __future__ import annotations
 
 import copy
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -41,6 +41,7 @@ def train_actor_offline(
     seeds: Sequence[int] = range(8),
     seed: int = 0,
     progress: bool = True,
+    report: Callable[[dict], None] | None = None,
 ) -> list[dict]:
     """Runs ``updates`` actor-and-utility updates on ``run_dir``'s frozen models.
 
@@ -48,6 +49,8 @@ def train_actor_offline(
         fresh: Start from a new actor and utility (else the run's own).
         overrides: ``actor_critic.*`` and ``efe.action_entropy`` overrides, as for train.py.
         eval_every: Evaluate every this many updates (0: only before and after).
+        report: Called with each evaluation's record as soon as it is measured (the CLI prints
+            it, so a long run shows its evaluations as it goes).
 
     Returns:
         One record per evaluation: ``updates``, ``reach_rate``, ``removal_rate``, ``on_grid``.
@@ -86,7 +89,10 @@ def train_actor_offline(
     def evaluate(done: int) -> dict:
         result = evaluate_policy(agent_policy(agent), t.task, seeds)
         agent.train()
-        return {"updates": done, **{k: v for k, v in result.items() if k != "episodes"}}
+        record = {"updates": done, **{k: v for k, v in result.items() if k != "episodes"}}
+        if report is not None:
+            report(record)
+        return record
 
     records = [evaluate(0)]
     for done in tqdm(range(1, updates + 1), desc="actor offline", disable=not progress):
