@@ -308,10 +308,12 @@ def cpu() -> Config:
       random babbling 5 and 4. Seed 2's world model never learned to draw the sticker (decoded
       0.01 on its taxels, seed 3's 0.67), so its self-prior cannot see it; see the README.
 
-    Measured, not yet adopted (seed 0 with them has not been run): ``rssm.tactile_std = 0.5``
-    makes seed 2's model draw the sticker (decoded 0.81) and, with 640 episodes, seed 2 reaches 15
-    and removes 12 (sampled 16 and 14) in 96 min of shared-core training; it leaves seed 1 as
-    it was (7 and 2 at 640). More episodes alone: seed 3 removes 8, 11, 12 at 480, 640, 800.
+    Measured and not adopted: ``rssm.tactile_std = 0.5`` makes seed 2's model draw the sticker
+    (decoded 0.81) and, with 640 episodes, seed 2 reaches 15 and removes 12 (sampled 16 and 14);
+    it leaves seed 1 as it was (7 and 2 at 640), and from scratch with 640 episodes it makes seeds
+    0 and 3 worse (reach 10 and 10, removal 6 and 8): every touch becomes less familiar than none
+    (clean touch -6.2 nats against +10.9, seed 0) and the hand keeps off the skin (over the grid
+    23% and 11% of steps). More episodes alone: seed 3 removes 8, 11, 12 at 480, 640, 800.
     """
     base = paper()
     return dataclasses.replace(
