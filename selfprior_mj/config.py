@@ -167,6 +167,10 @@ class ActorCriticConfig:
     (score function with the utility as baseline; no gradient through the models, cheaper)."""
     start_states: int = 0
     """Imagination start states per update drawn from the batch (0: all B x L)."""
+    updates: int = 1
+    """Actor-and-utility updates per world-model update (the paper: 1), each imagining from a
+    fresh draw of ``start_states`` from the same batch's posterior. More actor training at the
+    cost of imagination, which dominates an update of the ``cpu`` preset."""
     target_update: float = 0.02
     """Rate of the slow utility network used for bootstrapping."""
 
@@ -470,6 +474,7 @@ def validate(config: Config) -> None:
         (t.envs >= 1 and t.batch >= 1 and t.length >= 2, "envs, batch >= 1 and length >= 2"),
         (ac.inputs in ("stochastic", "full"), "actor_critic.inputs must be stochastic or full"),
         (ac.gradient in ("dynamics", "reinforce"), "actor_critic.gradient: dynamics or reinforce"),
+        (ac.updates >= 1, "actor_critic.updates must be >= 1"),
         (0 < ac.discount <= 1 and 0 <= ac.lambda_ <= 1, "discount in (0, 1], lambda_ in [0, 1]"),
         (0 <= config.self_prior.sticker_fraction <= 1, "self_prior.sticker_fraction in [0, 1]"),
         (0 <= config.rssm.kl_balance <= 1, "rssm.kl_balance must lie in [0, 1]"),

@@ -511,10 +511,9 @@ def test_the_actor_learns_to_approach_a_target_in_a_known_world(gradient, update
     assert cosine[far].median() > 0.9, float(cosine[far].median())
 
 
-def _assert_one_update_scores_the_self_prior(agent: SelfPriorAgent) -> None:
-    """One update on a tiny batch (a sticker and a clean babbling sequence) gives finite
-    self-prior loss and EFE term."""
-    batch = {
+def _tiny_batch() -> dict[str, np.ndarray]:
+    """Two babbling sequences of 6 steps, one with a sticker."""
+    return {
         "tactile": np.zeros((2, 6, 80, 30), np.float32),
         "proprioception": np.zeros((2, 6, 3), np.float32),
         "prev_action": np.zeros((2, 6, 3), np.float32),
@@ -522,7 +521,12 @@ def _assert_one_update_scores_the_self_prior(agent: SelfPriorAgent) -> None:
         "sticker": np.array([True, False]),
         "random": np.array([True, True]),
     }
-    metrics = agent.update(batch, np.random.default_rng(0))
+
+
+def _assert_one_update_scores_the_self_prior(agent: SelfPriorAgent) -> None:
+    """One update on a tiny batch (a sticker and a clean babbling sequence) gives finite
+    self-prior loss and EFE term."""
+    metrics = agent.update(_tiny_batch(), np.random.default_rng(0))
     assert math.isfinite(metrics["loss/self_prior"]) and math.isfinite(metrics["efe/self_prior"])
 
 
@@ -621,3 +625,19 @@ def test_replay_batches_say_which_sequences_come_from_babbling() -> None:
         )
     batch = replay.sample(16, 4, np.random.default_rng(0))
     np.testing.assert_array_equal(batch["random"], batch["proprioception"][:, 0, 0] == 0)
+
+
+def _optimiser_steps(agent: SelfPriorAgent, name: str) -> int:
+    state = agent.optimisers[name].state
+    return int(max(float(v["step"]) for v in state.values())) if state else 0
+
+
+def test_actor_critic_updates_repeats_only_the_behaviour_learning() -> None:
+    """``actor_critic.updates = 3``: one update steps the actor and the utility three times and
+    the world model and the self-prior once."""
+    agent = _agent(apply_overrides(debug(), ["actor_critic.updates=3"]))
+    agent.update(_tiny_batch(), np.random.default_rng(0))
+    steps = {name: _optimiser_steps(agent, name) for name in agent.optimisers}
+    assert steps == {"world_model": 1, "self_prior": 1, "actor": 3, "utility": 3}
+    with pytest.raises(ValueError, match="actor_critic.updates"):
+        apply_overrides(debug(), ["actor_critic.updates=0"])

@@ -244,7 +244,9 @@ class SelfPriorAgent(nn.Module):
 
         # 3-4. Imagination, utility and actor.
         if behaviour:
-            metrics.update(self._behaviour(posterior.flatten(), rng))
+            start = posterior.flatten()
+            for _ in range(self.config.actor_critic.updates):
+                metrics.update(self._behaviour(start, rng))  # the last one's scalars are logged
         return metrics
 
     def _update_self_prior(
