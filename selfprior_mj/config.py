@@ -317,7 +317,9 @@ def cpu() -> Config:
     it leaves seed 1 as it was (7 and 2 at 640), and from scratch with 640 episodes it makes seeds
     0 and 3 worse (reach 10 and 10, removal 6 and 8): every touch becomes less familiar than none
     (clean touch -6.2 nats against +10.9, seed 0) and the hand keeps off the skin (over the grid
-    23% and 11% of steps). More episodes alone: seed 3 removes 8, 11, 12 at 480, 640, 800.
+    23% and 11% of steps). More episodes alone: seed 3 removes 8, 11, 12 at 480, 640, 800; from
+    scratch at 640, seeds 0 and 1 reach 12 and 10 (at 480: 15 and 7) and remove 10 and 9 (9 and
+    4): more removal, less reach for seed 0, so ``episodes`` stays 480.
     """
     base = paper()
     return dataclasses.replace(
