@@ -244,9 +244,15 @@ class SelfPriorAgent(nn.Module):
 
         # 3-4. Imagination, utility and actor.
         if behaviour:
-            start = posterior.flatten()
-            for _ in range(self.config.actor_critic.updates):
-                metrics.update(self._behaviour(start, rng))  # the last one's scalars are logged
+            metrics.update(self.learn_behaviour(posterior.flatten(), rng))
+        return metrics
+
+    def learn_behaviour(self, start: LatentState, rng: np.random.Generator) -> dict[str, float]:
+        """``actor_critic.updates`` actor-and-utility updates by imagination from ``start``
+        (posterior states); returns the last one's scalars. Used by :meth:`update` and by
+        ``training.offline``, so both honour the same setting."""
+        for _ in range(self.config.actor_critic.updates):
+            metrics = self._behaviour(start, rng)
         return metrics
 
     def _update_self_prior(

@@ -106,7 +106,7 @@ def train_actor_offline(
             posterior, _ = wm.rssm.observe(
                 embedded, torch.as_tensor(batch["prev_action"]), torch.as_tensor(batch["is_first"])
             )
-        agent._behaviour(posterior.flatten(), rng)
+        agent.learn_behaviour(posterior.flatten(), rng)
         if (eval_every and done % eval_every == 0) or done == updates:
             records.append(evaluate(done))
     return records
