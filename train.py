@@ -80,10 +80,20 @@ def _periodic_eval(agent, config, done) -> dict:
 
 
 def _summary(name: str, result: dict) -> str:
-    return (
+    line = (
         f"  {name:<15} reach {100 * result['reach_rate']:5.1f}%   removal "
         f"{100 * result['removal_rate']:5.1f}%   hand over the grid "
         f"{100 * result['on_grid']:4.1f}% of steps"
+    )
+    if "reversals" not in result:  # baselines measured before the diagnostic existed
+        return line
+    kept_on = [
+        e for e in result["episodes"] if e["reached_at"] is not None and e["removed_at"] is None
+    ]
+    streaks = ", ".join(str(e["longest_in_reach"]) for e in kept_on) or "-"
+    return (
+        f"{line}, turning back {100 * result['reversals']:4.1f}% of steps; "
+        f"reached and not removed: {len(kept_on)} (longest in reach: {streaks} steps)"
     )
 
 

@@ -21,6 +21,7 @@ from selfprior_mj.config import apply_overrides, preset
 from selfprior_mj.evaluation import load_agent
 from selfprior_mj.evaluation.evaluate import (
     EVAL_SEED_BASE,
+    EpisodeTrace,
     agent_policy,
     evaluate_policy,
     evaluation_env,
@@ -153,11 +154,59 @@ def test_a_greedy_reacher_touches_when_an_independent_replay_says_and_removes_te
     assert summary["random"]["efe_while_attached"]["n"] == 0
 
 
+def _trace(hand_u_mm: list[float], attach_step: int | None = 1) -> EpisodeTrace:
+    """A hand moving along u (mm) by the given path, a sticker from ``attach_step`` on at
+    u = 12 mm, v = 0, never removed; reach 10 mm."""
+    hand = np.zeros((len(hand_u_mm), 3))
+    hand[:, 0] = np.asarray(hand_u_mm) / 1000
+    attached = np.arange(len(hand)) >= (len(hand) if attach_step is None else attach_step)
+    sticker = np.where(attached[:, None], [0.012, 0.0], np.nan)
+    distance = np.where(attached, np.abs(hand[:, 0] - 0.012), np.nan)
+    return EpisodeTrace(
+        seed=0,
+        attach_step=attach_step,
+        reach_distance=0.010,
+        hand=hand,
+        sticker=sticker,
+        attached=attached,
+        distance=distance,
+        on_grid=np.ones(len(hand), dtype=bool),
+    )
+
+
+def test_contact_tells_a_dithering_hand_from_one_that_settles_beside_the_sticker() -> None:
+    """The parking seen in trained agents: 7 mm steps back and forth, in reach (5 mm) on one step
+    and out (12 mm) on the next, so the 10 steps of removal never come in a row."""
+    dither = _trace([0, 0, 7, 0, 7, 0, 7, 0, 7, 0, 7, 0])
+    assert dither.outcome(10) == {"reached_at": 1, "removed_at": None}
+    # every step of the window turns back but the first, whose previous step was no move
+    assert dither.contact(10) == {
+        "closest_mm": pytest.approx(5.0),
+        "longest_in_reach": 1,
+        "reversals": pytest.approx(9 / 10),
+    }
+    # Sliding in and staying: 12, 11, 10.5 mm away, then in reach for the 8 steps left.
+    settle = _trace([0, 0, 1, 1.5, 3, 4, 5, 5, 5, 5, 5, 5])
+    assert settle.outcome(10) == {"reached_at": 3, "removed_at": None}
+    assert settle.contact(10) == {
+        "closest_mm": pytest.approx(7.0),
+        "longest_in_reach": 8,
+        "reversals": 0.0,
+    }
+    # The window bounds all three: 3 steps after attachment the hand has only just come in reach.
+    assert settle.contact(3) == {
+        "closest_mm": pytest.approx(9.0),
+        "longest_in_reach": 1,
+        "reversals": 0.0,
+    }
+    assert _trace([0, 0, 0], attach_step=None).contact(10)["reversals"] is None
+
+
 def test_episode_metrics_agree_with_evaluate_policy() -> None:
     """train.py's evaluate_policy and the protocol share one episode loop and one definition."""
     seeds = range(3)
     legacy = evaluate_policy(random_policy, "sticker_reach", seeds, 10, 40, 30)
-    assert set(legacy) == {"reach_rate", "removal_rate", "on_grid", "episodes"}
+    assert set(legacy) == {"reach_rate", "removal_rate", "on_grid", "reversals", "episodes"}
     result = run_protocol(
         {},
         ProtocolConfig(seeds=seeds, attach_step=10, episode_length=40, reach_window=30),
@@ -167,6 +216,8 @@ def test_episode_metrics_agree_with_evaluate_policy() -> None:
         assert record["reached_at"] == episode.metrics["time_to_touch"]
         assert record["removed_at"] == episode.metrics["time_to_removal"]
         assert record["on_grid"] == pytest.approx(episode.metrics["on_grid"])
+        for key in ("closest_mm", "longest_in_reach", "reversals"):
+            assert record[key] == episode.metrics[key]
     assert episode_metrics(result.episodes[0].trace, 30) == result.episodes[0].metrics
 
 

@@ -171,15 +171,56 @@ class EpisodeTrace:
         """
         if self.attach_step is None:
             return {"reached_at": None, "removed_at": None}
+        since, window, touch, removed = self._touches(reach_window)
+        return {
+            "reached_at": _first(since, window & touch),
+            "removed_at": _first(since, window & removed),
+        }
+
+    def _touches(self, reach_window: int) -> tuple[np.ndarray, ...]:
+        """Per observation: steps since attachment, whether it is in the window, whether the
+        hand touches the sticker there (in reach, or the sticker came off at that step) and
+        whether the sticker came off."""
         since = np.arange(len(self.attached)) - self.attach_step
         window = (since > 0) & (since <= reach_window)
         removed = np.zeros_like(self.attached)
         removed[1:] = self.attached[:-1] & ~self.attached[1:]
         with np.errstate(invalid="ignore"):
             touch = (self.distance <= self.reach_distance) | removed
+        return since, window, touch, removed
+
+    def contact(self, reach_window: int) -> dict:
+        """How the hand moved about the sticker in the same window as :meth:`outcome` (for
+        telling why a sticker stayed on; evaluation only).
+
+        - ``closest_mm``: the smallest 3-D hand-sticker distance (mm; ``None`` with no sticker);
+        - ``longest_in_reach``: the longest run of consecutive steps touching the sticker as
+          :meth:`outcome` counts them (a removal's run is the task's ``removal_steps``, 10);
+        - ``reversals``: the share of steps whose in-plane hand displacement turns back on the
+          previous one (both over 0.5 mm and more than 120 degrees apart). A hand that dithers
+          back and forth, in reach on one step and out on the next, scores near 1; uniform
+          random babbling about 1/3; a hand that keeps still or moves smoothly near 0.
+        """
+        if self.attach_step is None:
+            return {"closest_mm": None, "longest_in_reach": 0, "reversals": None}
+        _, window, touch, _ = self._touches(reach_window)
+        distance = np.where(window, self.distance, np.nan)
+        closest = float(np.nanmin(distance)) if np.isfinite(distance).any() else None
+        longest = run = 0
+        for inside in window & touch:
+            run = run + 1 if inside else 0
+            longest = max(longest, run)
+        step = np.diff(self.hand[:, :2], axis=0)  # step[t - 1]: the move into observation t
+        length = np.linalg.norm(step, axis=1)
+        moved = (length[1:] > 5e-4) & (length[:-1] > 5e-4)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cosine = (step[1:] * step[:-1]).sum(1) / (length[1:] * length[:-1])
+        turned = moved & (cosine < -0.5)
+        counted = window[2:]
         return {
-            "reached_at": _first(since, window & touch),
-            "removed_at": _first(since, window & removed),
+            "closest_mm": None if closest is None else 1000 * closest,
+            "longest_in_reach": int(longest),
+            "reversals": float(turned[counted].mean()) if counted.any() else None,
         }
 
 
@@ -270,7 +311,8 @@ def evaluate_policy(
     """Runs one evaluation episode per seed; returns per-episode records and rates.
 
     Each record has ``seed``, ``reached_at``, ``removed_at`` (steps after attachment, see
-    :meth:`EpisodeTrace.outcome`) and ``on_grid`` (fraction of steps ending over the grid).
+    :meth:`EpisodeTrace.outcome`), ``closest_mm``, ``longest_in_reach`` and ``reversals`` (see
+    :meth:`EpisodeTrace.contact`) and ``on_grid`` (fraction of steps ending over the grid).
     :mod:`selfprior_mj.evaluation.protocol` runs the full protocol of the paper's Fig. 8.
     """
     records = []
@@ -281,6 +323,7 @@ def evaluate_policy(
             {
                 "seed": k,
                 **trace.outcome(reach_window),
+                **trace.contact(reach_window),
                 "on_grid": float(trace.on_grid[1:].sum() / episode_length),
             }
         )
@@ -290,7 +333,13 @@ def evaluate_policy(
         "reach_rate": sum(r["reached_at"] is not None for r in records) / n,
         "removal_rate": sum(r["removed_at"] is not None for r in records) / n,
         "on_grid": float(np.mean([r["on_grid"] for r in records])),
+        "reversals": _mean_of([r["reversals"] for r in records]),
     }
+
+
+def _mean_of(values: list[float | None]) -> float:
+    kept = [v for v in values if v is not None]
+    return float(np.mean(kept)) if kept else math.nan
 
 
 def agent_policy(model: SelfPriorAgent, deterministic: bool = True, track_efe: bool = False):

@@ -17,6 +17,9 @@ current state; absent for the random policy), the hand position, whether the sti
   10 mm), or ``None``;
 - **time to removal**: the step at which the task removed the sticker (the hand stayed in reach
   for 10 consecutive steps) within the window, or ``None``;
+- **how the hand moved about the sticker** (why a sticker stays on): the closest 3-D distance,
+  the longest run of consecutive steps in reach, and the share of steps on which the hand turns
+  back on its previous step (:meth:`~selfprior_mj.evaluation.evaluate.EpisodeTrace.contact`);
 - **mean EFE** (the agent's total) before attachment, while the sticker is on, and after removal:
   Fig. 8b's claim is that EFE rises when the sticker goes on and falls back when it comes off.
 
@@ -163,11 +166,13 @@ def episode_metrics(trace: EpisodeTrace, reach_window: int = 400) -> dict:
     attachment or ``None``), ``on_grid`` (fraction of steps ending with the hand over the grid),
     ``start_on_arm`` (whether the hand touched the arm at the first observation showing the
     sticker, ``None`` without attachment: §4.2's agent reached "even when the right hand was not
-    initially touching the arm"), and ``efe_before_attach``, ``efe_while_attached``, ``efe_after_removal``: the mean
+    initially touching the arm"), ``closest_mm``, ``longest_in_reach`` and ``reversals``
+    (:meth:`~selfprior_mj.evaluation.evaluate.EpisodeTrace.contact`), and ``efe_before_attach``, ``efe_while_attached``, ``efe_after_removal``: the mean
     total EFE over the observations of each phase (``None`` when the policy scores no EFE or the
     phase never happens). After removal means from the first observation without the sticker on.
     """
     outcome = trace.outcome(reach_window)
+    contact = trace.contact(reach_window)
     steps = np.arange(len(trace.attached))
     attach = trace.attach_step
     on = np.flatnonzero(trace.attached)
@@ -196,6 +201,7 @@ def episode_metrics(trace: EpisodeTrace, reach_window: int = 400) -> dict:
         "removed": outcome["removed_at"] is not None,
         "time_to_removal": outcome["removed_at"],
         "on_grid": float(trace.on_grid[1:].mean()) if trace.steps else 0.0,
+        **contact,
         "start_on_arm": (
             bool(trace.touching[on[0]]) if len(on) and trace.touching is not None else None
         ),
@@ -296,6 +302,8 @@ def aggregate(
             [m["time_to_removal"] if m["removed"] else reach_window for m in metrics]
         ),
         "on_grid": stat([m["on_grid"] for m in metrics]),
+        "closest_mm": stat([m["closest_mm"] for m in metrics]),
+        "reversals": stat([m["reversals"] for m in metrics]),
         "by_start": {
             "on_arm": rates([m for m in metrics if m.get("start_on_arm") is True]),
             "off_arm": rates([m for m in metrics if m.get("start_on_arm") is False]),
@@ -488,6 +496,9 @@ _CSV_COLUMNS = (
     "removed",
     "time_to_removal",
     "on_grid",
+    "closest_mm",
+    "longest_in_reach",
+    "reversals",
     "start_on_arm",
     "efe_before_attach",
     "efe_while_attached",
