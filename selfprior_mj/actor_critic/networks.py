@@ -5,9 +5,11 @@ r"""Actor and utility networks and the lambda-return of Appendix A.3.
     \lambda G^\lambda_{t+1}\big), \qquad G^\lambda_H = g(s_H)
 
 with costs :math:`\mathcal G` of the states the actions lead to (the paper writes
-:math:`\mathcal G(s_t)` for the state reached at step t; here the index of the *action*). The actor
-minimises :math:`G^\lambda` by the score function (REINFORCE with the utility as baseline, no
-gradient through the world model or the self-prior); the utility regresses it.
+:math:`\mathcal G(s_t)` for the state reached at step t; here the index of the *action*). The
+utility regresses :math:`G^\lambda`; the actor minimises it, by default through the imagined
+trajectory (``actor_critic.gradient = "dynamics"``: backpropagation through the frozen world model
+and self-prior, as Dreamer does for continuous actions), or by the score function with the
+utility as baseline (``"reinforce"``). Both are in ``SelfPriorAgent._behaviour``.
 """
 
 from __future__ import annotations
