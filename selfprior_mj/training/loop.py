@@ -197,7 +197,11 @@ def extend(run_dir: str | Path, episodes: int) -> Config:
     ``ValueError`` if ``episodes`` is fewer than the run has already trained.
     """
     run_dir = Path(run_dir)
-    config, _, checkpoint = load_checkpoint(run_dir)
+    if not (run_dir / CHECKPOINT).is_file():
+        raise FileNotFoundError(f"no {CHECKPOINT} in {run_dir}: nothing to extend")
+    config = Config.from_dict(json.loads((run_dir / "config.json").read_text()))
+    # the progress only: no agent is built (load_checkpoint would build and fill one)
+    checkpoint = torch.load(run_dir / CHECKPOINT, map_location="cpu", weights_only=False)
     trained = checkpoint["progress"]["episodes"]
     if not isinstance(episodes, int) or episodes < trained:
         raise ValueError(
