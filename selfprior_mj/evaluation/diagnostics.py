@@ -29,7 +29,6 @@ import math
 import numpy as np
 import torch
 
-from selfprior_mj import tasks
 from selfprior_mj.babbling import UniformBabbling
 from selfprior_mj.evaluation.evaluate import (
     EVAL_SEED_BASE,
@@ -58,6 +57,24 @@ FRAME_TYPES = (
 )
 
 
+class _Posterior:
+    """The model's posterior over one episode, one observation at a time, whatever acts (a
+    babbling or scripted policy, never the agent's actor): ``observe`` then ``acted``."""
+
+    def __init__(self, model: SelfPriorAgent) -> None:
+        self.model = model
+        self.device = model.proprio_low.device
+        self.state = model.initial_state(1)
+        self._prev_action = torch.zeros(1, model.n_actions, device=self.device)
+
+    def observe(self, observation: dict[str, np.ndarray], first: bool) -> LatentState:
+        _, self.state = self.model.step_one(self.state, self._prev_action, observation, first)
+        return self.state
+
+    def acted(self, action: np.ndarray) -> None:
+        self._prev_action = torch.as_tensor(action, dtype=torch.float32, device=self.device)[None]
+
+
 def _frame_type(env) -> str:
     task, physics = env.task, env.physics
     u, v, height = physics.hand_position()
@@ -84,22 +101,17 @@ def _babbling_frames(
     """Yields ``(env, posterior state)`` for every frame of biased-babbling episodes on the
     evaluation seeds, the sticker attached at ``attach_step`` (the agent's policy is not used)."""
     model.eval()
-    device = model.proprio_low.device
     for k in seeds:
-        env = tasks.load(
-            task, seed=EVAL_SEED_BASE + k, attach_step=attach_step, episode_length=episode_length
-        )
+        env = evaluation_env(task, k, attach_step, episode_length)
         babble = UniformBabbling(env.action_spec(), EVAL_SEED_BASE + k, babbling_bias or None)
         time_step = env.reset()
-        state = model.initial_state(1)
-        prev_action = torch.zeros(1, model.n_actions, device=device)
+        posterior = _Posterior(model)
         while True:
-            _, state = model.step_one(state, prev_action, time_step.observation, time_step.first())
-            yield env, state
+            yield env, posterior.observe(time_step.observation, time_step.first())
             if time_step.last():
                 break
             action = babble(time_step)
-            prev_action = torch.as_tensor(action, dtype=torch.float32, device=device)[None]
+            posterior.acted(action)
             time_step = env.step(action)
 
 
@@ -182,7 +194,6 @@ def self_prior_by_distance(
     where a policy parks beside the sticker.
     """
     model.eval()
-    device = model.proprio_low.device
     rows: dict[float, list[tuple[float, ...]]] = {float(d): [] for d in distances_mm}
     for k in seeds:
         for d, scored in rows.items():
@@ -191,13 +202,10 @@ def self_prior_by_distance(
             env.task.removal_steps = 10**9
             physics = env.physics
             time_step = env.reset()
-            state = model.initial_state(1)
-            prev_action = torch.zeros(1, model.n_actions, device=device)
+            posterior = _Posterior(model)
             target, held = None, 0
             while not time_step.last():
-                _, state = model.step_one(
-                    state, prev_action, time_step.observation, time_step.first()
-                )
+                state = posterior.observe(time_step.observation, time_step.first())
                 if env.task.sticker_attached and target is None:
                     sticker = physics.sticker_position()
                     away = physics.hand_position()[:2] - sticker
@@ -213,7 +221,7 @@ def self_prior_by_distance(
                     if target is not None
                     else np.zeros(model.n_actions)
                 )
-                prev_action = torch.as_tensor(action, dtype=torch.float32, device=device)[None]
+                posterior.acted(action)
                 time_step = env.step(action)
             if held < hold:
                 continue  # the point is off the workspace or the grid
@@ -249,17 +257,16 @@ def _filter(
 ) -> tuple[np.ndarray, list[LatentState]]:
     """Posterior states and EFE totals of one observed episode (``actions[t]`` followed
     observation ``t``)."""
-    device = model.proprio_low.device
-    state = model.initial_state(1)
-    prev_action = torch.zeros(1, model.n_actions, device=device)
+    posterior = _Posterior(model)
     totals, states = [], []
     for t in range(len(tactile)):
-        observation = {"tactile": tactile[t], "proprioception": proprioception[t]}
-        _, state = model.step_one(state, prev_action, observation, t == 0)
+        state = posterior.observe(
+            {"tactile": tactile[t], "proprioception": proprioception[t]}, t == 0
+        )
         totals.append(float(model.efe(state)[0][0]))
         states.append(state)
         if t < len(actions):
-            prev_action = torch.as_tensor(actions[t], dtype=torch.float32, device=device)[None]
+            posterior.acted(actions[t])
     return np.asarray(totals), states
 
 
