@@ -77,14 +77,23 @@ class ExpectedFreeEnergy:
         self.modalities = modalities
         self.representation = representation
 
+    def self_prior_input(self, state: LatentState) -> Tensor:
+        """What the self-prior scores for ``state``: ``WorldModel.self_prior_input`` with the
+        run's ``modalities`` and ``representation``, the one definition that the flow's training
+        data and every score of it share."""
+        return self.world_model.self_prior_input(state, self.modalities, self.representation)
+
+    def self_prior_log_prob(self, state: LatentState) -> Tensor:
+        """:math:`\\log \\tilde p(\\hat o)` of ``state`` under the self-prior (Eq. 15's density)."""
+        return self.self_prior.log_prob(self.self_prior_input(state))
+
     def terms(self, state: LatentState) -> dict[str, Tensor]:
         """Each active term (unweighted), shape of the state's batch dims."""
         config, rssm = self.config, self.world_model.rssm
         embedding = rssm.predicted_embedding(state)
         terms: dict[str, Tensor] = {}
         if config.self_prior > 0:
-            seen = self.world_model.self_prior_input(state, self.modalities, self.representation)
-            terms["self_prior"] = -self.self_prior.log_prob(seen)
+            terms["self_prior"] = -self.self_prior_log_prob(state)
         if config.extrinsic > 0:
             tactile, proprioception = self.world_model.decoder(embedding)
             terms["extrinsic"] = -self.preferred_prior.log_prob(tactile, proprioception)

@@ -134,15 +134,14 @@ class SelfPriorAgent(nn.Module):
         return state.features(self.config.actor_critic.inputs)
 
     def self_prior_input(self, state: LatentState) -> Tensor:
-        """What the self-prior scores for ``state`` (``WorldModel.self_prior_input`` with this
-        run's ``self_prior.modalities`` and ``representation``)."""
-        sp = self.config.self_prior
-        return self.world_model.self_prior_input(state, sp.modalities, sp.representation)
+        """What the self-prior scores for ``state`` (:meth:`ExpectedFreeEnergy.self_prior_input`:
+        this run's ``self_prior.modalities`` and ``representation``)."""
+        return self.efe.self_prior_input(state)
 
     def self_prior_log_prob(self, state: LatentState) -> Tensor:
         """:math:`\\log \\tilde p(\\hat o)` of ``state`` under the self-prior (Eq. 15's density),
-        on the representation the flow is trained on."""
-        return self.self_prior.log_prob(self.self_prior_input(state))
+        on the representation the flow is trained on: the EFE's own self-prior term, negated."""
+        return self.efe.self_prior_log_prob(state)
 
     def initial_state(self, batch: int) -> LatentState:
         return self.world_model.rssm.initial(batch, self.proprio_low.device)
