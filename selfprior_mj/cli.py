@@ -236,6 +236,11 @@ def _protocol_line(policy: str, s: dict) -> str:
     ]
     if starts:
         line += "\n          hand at attachment: " + "; ".join(starts)
+    if s.get("closest_mm", {}).get("n"):
+        line += (
+            f"\n          closest to the sticker {_interval(s['closest_mm'])} mm (mean), turning "
+            f"back on {_interval(s['reversals'], 100, '%')} of steps"
+        )
     if s["efe_before_attach"]["n"]:
         line += (
             f"\n          EFE before {_interval(s['efe_before_attach'])}, sticker on "

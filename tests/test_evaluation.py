@@ -380,6 +380,7 @@ def test_the_evaluate_command_runs_and_fails_cleanly(trained_run, tmp_path, caps
     code = main([*argv, "--episode-length", "20", "--out", str(out), "--quiet", "--no-random"])
     printed = capsys.readouterr().out
     assert code == 0 and "agent" in printed and "random" not in printed
+    assert "closest to the sticker" in printed and "turning back on" in printed
     assert {p.name for p in out.iterdir()} >= {"eval.json", "episodes.csv", "fig8b_efe.png"}
     assert json.loads((out / "eval.json").read_text())["config"]["reach_window"] == 15
     missing = tmp_path / "no-such-run"

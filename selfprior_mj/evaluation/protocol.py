@@ -302,8 +302,8 @@ def aggregate(
             [m["time_to_removal"] if m["removed"] else reach_window for m in metrics]
         ),
         "on_grid": stat([m["on_grid"] for m in metrics]),
-        "closest_mm": stat([m["closest_mm"] for m in metrics]),
-        "reversals": stat([m["reversals"] for m in metrics]),
+        "closest_mm": stat([m.get("closest_mm") for m in metrics]),
+        "reversals": stat([m.get("reversals") for m in metrics]),
         "by_start": {
             "on_arm": rates([m for m in metrics if m.get("start_on_arm") is True]),
             "off_arm": rates([m for m in metrics if m.get("start_on_arm") is False]),
