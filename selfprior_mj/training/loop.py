@@ -356,6 +356,10 @@ def train(
                         for key, values in totals.items():
                             writer.add_scalar(key, float(np.mean(values)), done["updates"])
                         totals = {}
+                # The one-off pretraining (~20 min for cpu) is no episode's cost: restart the
+                # bar's clock so that its rate and ETA are the training's (it showed 32 s per
+                # episode and 3.5 h to go where 7.5 s and 55 min were true).
+                bar.unpause()
             elif done["episodes"] >= t.initial_episodes:
                 totals: dict[str, list[float]] = {}
                 for _ in range(t.updates_per_episode * len(envs)):
