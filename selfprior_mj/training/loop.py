@@ -358,7 +358,7 @@ def train(
                         totals = {}
                 # The one-off pretraining (~20 min for cpu) is no episode's cost: restart the
                 # bar's clock so that its rate and ETA are the training's (it showed 32 s per
-                # episode and 3.5 h to go where 7.5 s and 55 min were true).
+                # episode and 3.5 h to go at episode 88 of 480, where 7.6 s and 50 min were true).
                 bar.unpause()
             elif done["episodes"] >= t.initial_episodes:
                 totals: dict[str, list[float]] = {}
