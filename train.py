@@ -30,6 +30,7 @@ from selfprior_mj.evaluation.diagnostics import (
     efe_of_scripted_reach,
     self_prior_by_distance,
     self_prior_by_frame_type,
+    sticker_in_imagination,
 )
 from selfprior_mj.evaluation.evaluate import agent_policy, evaluate_policy, random_policy
 from selfprior_mj.evaluation.protocol import ProtocolConfig, evaluate_runs, write_outputs
@@ -205,6 +206,7 @@ def main(argv: list[str] | None = None) -> int:
             if config.efe.self_prior > 0
             else {}
         ),
+        "sticker_in_imagination": sticker_in_imagination(agent, config.training.task, seeds[:8]),
     }
     (run_dir / "eval.json").write_text(json.dumps(report, indent=2) + "\n")
     print(
@@ -245,6 +247,13 @@ def main(argv: list[str] | None = None) -> int:
                 )
             )
         )
+    memory = report["sticker_in_imagination"]
+    print(
+        "  the sticker 20 mm from the pressed hand, decoded (truth 1): posterior {posterior:.2f}, "
+        "after 15 imagined steps of keeping still {still:.2f}, of moving away {moved:.2f}".format(
+            **memory
+        )
+    )
     # The protocol of Fig. 8 on the same seeds: EFE per step, figures, CSV (evaluation/).
     protocol = evaluate_runs([run_dir], ProtocolConfig(seeds=tuple(seeds)), progress=False)
     paths = write_outputs(protocol, run_dir / "evaluation")

@@ -15,6 +15,7 @@ from selfprior_mj.evaluation.diagnostics import (
     decoded_sticker,
     self_prior_by_distance,
     self_prior_by_frame_type,
+    sticker_in_imagination,
 )
 from selfprior_mj.training.agent import SelfPriorAgent
 
@@ -149,3 +150,25 @@ def test_the_distance_probe_holds_the_hand_where_asked_and_reads_the_actor() -> 
     np.testing.assert_allclose(result["held_at_mm"], [0, 6, 12], atol=1.6)
     assert result["approach_mm"] == [0.0, 0.0, 0.0]
     assert np.isfinite(result["log_prob"]).all()
+
+
+@pytest.mark.parametrize("drawn", [0.0, 1.0])
+def test_the_imagination_probe_reads_the_decoded_sticker_where_the_hand_left_it(
+    monkeypatch, drawn
+) -> None:
+    """A decoder that draws touch everywhere reads 1 in every column, one that draws none 0;
+    the moves take the hand further from the sticker than it was held."""
+    config = preset("debug")
+    env = tasks.load("sticker_reach")
+    model = SelfPriorAgent(config, env.observation_spec(), env.action_spec())
+    world = model.world_model
+
+    def decode(state):
+        shape = (len(state.h), *env.observation_spec()["tactile"].shape)
+        return torch.full(shape, drawn), torch.zeros(len(state.h), 3)
+
+    monkeypatch.setattr(world, "decode", decode)
+    result = sticker_in_imagination(model, seeds=[0, 1], distance_mm=15.0, steps=5, samples=2)
+    assert result["episodes"] == 2
+    assert result["posterior"] == result["still"] == result["moved"] == drawn
+    assert result["moved_to_mm"] > 15.0 + 5.0

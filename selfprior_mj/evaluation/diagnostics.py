@@ -20,6 +20,9 @@ For reaching to emerge, ``sticker/hidden`` (and ``sticker/covering``) must be mo
 says of a scripted reach and removal (:func:`~selfprior_mj.evaluation.evaluate.scripted_reach`)
 as it happens, and in imagination from the moment the sticker appears — whether the model and
 its self-prior give an actor anything to learn from, apart from how well the actor learns.
+:func:`self_prior_by_distance` holds the hand pressed at a distance from the sticker and reads
+the self-prior and the actor there; :func:`sticker_in_imagination` asks whether imagination
+keeps the sticker once the hand moves away from it.
 """
 
 from __future__ import annotations
@@ -45,6 +48,7 @@ __all__ = [
     "efe_of_scripted_reach",
     "self_prior_by_distance",
     "self_prior_by_frame_type",
+    "sticker_in_imagination",
 ]
 
 FRAME_TYPES = (
@@ -154,8 +158,7 @@ def decoded_sticker(
     for env, state in frames:
         if not env.task.sticker_attached:
             continue
-        on, off = env.physics.tactile(sticker_on=True), env.physics.tactile(sticker_on=False)
-        mask = (on > 0.99) & (off < 0.01)
+        mask = _sticker_taxels(env.physics)
         if mask.any():
             tactile, _ = model.world_model.decode(state)
             values.append(float(tactile[0].cpu().numpy()[mask].mean()))
@@ -163,6 +166,41 @@ def decoded_sticker(
         "intensity": float(np.median(values)) if values else float("nan"),
         "frames": len(values),
     }
+
+
+def _hold_near_sticker(
+    model: SelfPriorAgent, task: str, k: int, distance_mm: float, hold: int, max_steps: int
+):
+    """Evaluation seed ``k`` with the sticker on at step 5 (removal off, so the hand may stay in
+    reach): a scripted hand (:func:`~selfprior_mj.evaluation.evaluate.lattice_step_towards`)
+    slides on the skin to the point ``distance_mm`` from the sticker's centre on the line
+    towards where the hand was, and the model filters every frame. Returns ``(env, posterior
+    state, unit vector from the sticker outwards)`` at the ``hold``-th frame within 1.5 mm of
+    the point, or ``None`` if the hand never got there in ``max_steps``."""
+    env = evaluation_env(task, k, attach_step=5, episode_length=max_steps)
+    env.task.removal_steps = 10**9
+    physics = env.physics
+    time_step = env.reset()
+    posterior = _Posterior(model)
+    target, away, held = None, None, 0
+    while not time_step.last():
+        state = posterior.observe(time_step.observation, time_step.first())
+        if env.task.sticker_attached and target is None:
+            sticker = physics.sticker_position()
+            away = physics.hand_position()[:2] - sticker
+            away = away / max(float(np.linalg.norm(away)), 1e-9)
+            target = (*(sticker + away * distance_mm / 1000), 0.0)
+        if target is not None:
+            u, v, w = physics.hand_position()
+            held += math.hypot(u - target[0], v - target[1]) < 1.5e-3 and w < 1e-3
+            if held == hold:
+                return env, state, away
+        action = (
+            lattice_step_towards(env, target) if target is not None else np.zeros(model.n_actions)
+        )
+        posterior.acted(action)
+        time_step = env.step(action)
+    return None
 
 
 @torch.no_grad()
@@ -197,34 +235,11 @@ def self_prior_by_distance(
     rows: dict[float, list[tuple[float, ...]]] = {float(d): [] for d in distances_mm}
     for k in seeds:
         for d, scored in rows.items():
-            env = evaluation_env(task, k, attach_step=5, episode_length=max_steps)
-            # the probe holds the hand in reach for as long as it likes: no removal
-            env.task.removal_steps = 10**9
-            physics = env.physics
-            time_step = env.reset()
-            posterior = _Posterior(model)
-            target, held = None, 0
-            while not time_step.last():
-                state = posterior.observe(time_step.observation, time_step.first())
-                if env.task.sticker_attached and target is None:
-                    sticker = physics.sticker_position()
-                    away = physics.hand_position()[:2] - sticker
-                    away = away / max(float(np.linalg.norm(away)), 1e-9)
-                    target = (*(sticker + away * d / 1000), 0.0)
-                if target is not None:
-                    u, v, w = physics.hand_position()
-                    held += math.hypot(u - target[0], v - target[1]) < 1.5e-3 and w < 1e-3
-                    if held == hold:
-                        break
-                action = (
-                    lattice_step_towards(env, target)
-                    if target is not None
-                    else np.zeros(model.n_actions)
-                )
-                posterior.acted(action)
-                time_step = env.step(action)
-            if held < hold:
+            held = _hold_near_sticker(model, task, k, d, hold, max_steps)
+            if held is None:
                 continue  # the point is off the workspace or the grid
+            env, state, _ = held
+            physics = env.physics
             log_prob = float(model.self_prior_log_prob(state)[0])
             mean_action = model.actor(model.features(state), deterministic=True)[0].cpu().numpy()
             before = env.task.hand_to_sticker_distance(physics)
@@ -249,6 +264,93 @@ def self_prior_by_distance(
         "approach_mm": median(1),
         "held_at_mm": median(2),
         "episodes": [len(v) for v in rows.values()],
+    }
+
+
+def _sticker_taxels(physics) -> np.ndarray:
+    """The taxels the sticker lights and the hand does not press (the truth there is 1)."""
+    return (physics.tactile(sticker_on=True) > 0.99) & (physics.tactile(sticker_on=False) < 0.01)
+
+
+def _imagined_sticker(model, state, actions, taxels: np.ndarray, samples: int) -> float:
+    """Mean decoded touch on ``taxels`` after imagining ``actions`` from ``state``."""
+    device = state.h.device
+    imagined = state.index(torch.zeros(samples, dtype=torch.long, device=device))
+    for action in actions:
+        a = torch.as_tensor(action, dtype=torch.float32, device=device)
+        imagined = model.world_model.rssm.prior(imagined, a.expand(samples, -1))
+    tactile, _ = model.world_model.decode(imagined)
+    return float(tactile[:, torch.as_tensor(taxels, device=device)].mean())
+
+
+@torch.no_grad()
+def sticker_in_imagination(
+    model: SelfPriorAgent,
+    task: str = "sticker_reach",
+    seeds: range | list[int] = range(8),
+    distance_mm: float = 20.0,
+    steps: int = 15,
+    moves: int = 3,
+    samples: int = 16,
+    max_steps: int = 150,
+) -> dict:
+    """Does the world model's imagination keep a sticker the hand moves away from? (evaluation
+    only).
+
+    Per evaluation seed, the hand is held pressed ``distance_mm`` from the sticker (as in
+    :func:`self_prior_by_distance`), then the model imagines ``steps`` steps open loop
+    (``samples`` futures): keeping still (``still``), or ``moves`` lattice steps straight away
+    from the sticker and then still (``moved``). The last imagined state is decoded on the
+    taxels the sticker lights, for real, where the hand then is (the truth is 1, the sticker has
+    not moved); ``posterior`` is the same read from the held frame's posterior. A model whose
+    imagination keeps the sticker only while the hand keeps still makes any movement look like
+    a way to be rid of it: an actor trained in it is paid for leaving as much as for staying.
+    Returns medians over the seeds the probe reached, and ``moved_to_mm``, the median distance
+    after the moves.
+    """
+    model.eval()
+    rows = []
+    for k in seeds:
+        held = _hold_near_sticker(model, task, k, distance_mm, 6, max_steps)
+        if held is None:
+            continue
+        env, state, away = held
+        physics, joints = env.physics, env.physics.controlled_joints
+        taxels = _sticker_taxels(physics)
+        if not taxels.any():
+            continue
+        tactile, _ = model.world_model.decode(state)
+        posterior = float(tactile[0][torch.as_tensor(taxels, device=tactile.device)].mean())
+        still = _imagined_sticker(model, state, [np.zeros(len(joints))] * steps, taxels, samples)
+        far = (*(physics.sticker_position() + away * (distance_mm + 30) / 1000), 0.0)
+        start, plan = physics.joint_positions(), []
+        for _ in range(moves):
+            plan.append(lattice_step_towards(env, far))
+            physics.set_joint_positions(
+                np.clip(
+                    physics.joint_positions() + joints.step_sizes * plan[-1],
+                    joints.low,
+                    joints.high,
+                )
+            )
+        moved_to, moved_taxels = (
+            env.task.hand_to_sticker_distance(physics),
+            _sticker_taxels(physics),
+        )
+        physics.set_joint_positions(start)
+        if not moved_taxels.any():
+            continue
+        plan += [np.zeros(len(joints))] * (steps - moves)
+        moved = _imagined_sticker(model, state, plan, moved_taxels, samples)
+        rows.append((posterior, still, moved, 1000 * moved_to))
+    columns = np.array(rows).reshape(-1, 4)
+    median = [float(np.median(c)) if len(c) else math.nan for c in columns.T]
+    return {
+        "posterior": median[0],
+        "still": median[1],
+        "moved": median[2],
+        "moved_to_mm": median[3],
+        "episodes": len(rows),
     }
 
 
