@@ -319,7 +319,11 @@ def cpu() -> Config:
     (clean touch -6.2 nats against +10.9, seed 0) and the hand keeps off the skin (over the grid
     23% and 11% of steps). More episodes alone: seed 3 removes 8, 11, 12 at 480, 640, 800; from
     scratch at 640, seeds 0 and 1 reach 12 and 10 (at 480: 15 and 7) and remove 10 and 9 (9 and
-    4): more removal, less reach for seed 0, so ``episodes`` stays 480.
+    4): more removal, less reach for seed 0, so ``episodes`` stays 480. ``actor_critic.updates
+    = 2`` (two actor updates per world-model update, 1.6x the cost per update) makes seeds 0
+    and 1 worse (reach 10 and 6, removal 3 and 6): the stronger actor learns to touch the
+    sticker and leave, because imagination forgets the sticker once the hand moves
+    (``evaluation.diagnostics.sticker_in_imagination``).
     """
     base = paper()
     return dataclasses.replace(
