@@ -66,6 +66,12 @@ def _scripted_reach(agent, config, seeds) -> dict[str, float]:
     return out
 
 
+def _sticker_in_imagination(agent, config, seeds) -> dict[str, float]:
+    """Whether imagination keeps the sticker when the hand keeps still or moves away."""
+    result = sticker_in_imagination(agent, config.training.task, seeds)
+    return {f"world_model/sticker_in_imagination/{k}": v for k, v in result.items()}
+
+
 def _periodic_eval(agent, config, done) -> dict:
     seeds = range(config.training.eval_episodes)
     result = evaluate_policy(agent_policy(agent), config.training.task, seeds)
@@ -77,6 +83,7 @@ def _periodic_eval(agent, config, done) -> dict:
         **_frame_types(agent, config, seeds),
         **_decoded_sticker(agent, config),
         **_scripted_reach(agent, config, seeds),
+        **_sticker_in_imagination(agent, config, seeds),
     }
 
 

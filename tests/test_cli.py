@@ -58,9 +58,15 @@ def test_train_py_runs_the_debug_preset_then_resumes(tmp_path) -> None:
         "--no-video",
         "--set",
         "training.episodes=4",
+        "--set",
+        "training.eval_every=4",
     )
     assert done.returncode == 0, done.stderr
     assert "trained 4 episodes" in done.stdout and (run / "eval.json").is_file()
+    assert "turning back" in done.stdout and "imagined steps of keeping still" in done.stdout
+    (periodic,) = [json.loads(line) for line in (run / "eval.jsonl").read_text().splitlines()]
+    assert periodic["episodes_done"] == 4 and "reversals" in periodic
+    assert "world_model/sticker_in_imagination/moved" in periodic
     report = json.loads((run / "eval.json").read_text())
     assert set(report) >= {
         "trained",
@@ -72,6 +78,7 @@ def test_train_py_runs_the_debug_preset_then_resumes(tmp_path) -> None:
     }
     assert "self_prior/sticker/hidden" in report["self_prior_by_frame_type"]
     assert len(report["self_prior_by_distance"]["log_prob"]) == 8
+    assert set(report["sticker_in_imagination"]) >= {"posterior", "still", "moved"}
     assert (run / "evaluation" / "fig8b_efe.png").is_file()
     done = _run("train.py", "--resume", str(run), "--eval-seeds", "1", "--no-video")
     assert done.returncode == 0, done.stderr  # already complete: evaluates and stops
