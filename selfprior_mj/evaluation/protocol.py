@@ -42,8 +42,8 @@ Example:
     >>> result = run_protocol({"still": still}, config, progress=False)
     >>> [(e.policy, e.seed) for e in result.episodes]
     [('agent', 0), ('agent', 1), ('random', 0), ('random', 1)]
-    >>> sorted(result.summary()["agent"])[:4]
-    ['by_start', 'efe_after_removal', 'efe_before_attach', 'efe_while_attached']
+    >>> sorted(result.summary()["agent"])[:5]
+    ['by_start', 'closest_mm', 'efe_after_removal', 'efe_before_attach', 'efe_while_attached']
 """
 
 from __future__ import annotations
