@@ -306,7 +306,8 @@ def sticker_in_imagination(
     imagination keeps the sticker only while the hand keeps still makes any movement look like
     a way to be rid of it: an actor trained in it is paid for leaving as much as for staying.
     Returns medians over the seeds the probe reached, and ``moved_to_mm``, the median distance
-    after the moves.
+    after the moves. The imagined futures are seeded by the evaluation seed: a rerun gives the
+    same numbers.
     """
     model.eval()
     rows = []
@@ -321,7 +322,6 @@ def sticker_in_imagination(
             continue
         tactile, _ = model.world_model.decode(state)
         posterior = float(tactile[0][torch.as_tensor(taxels, device=tactile.device)].mean())
-        still = _imagined_sticker(model, state, [np.zeros(len(joints))] * steps, taxels, samples)
         far = (*(physics.sticker_position() + away * (distance_mm + 30) / 1000), 0.0)
         start, plan = physics.joint_positions(), []
         for _ in range(moves):
@@ -341,7 +341,13 @@ def sticker_in_imagination(
         if not moved_taxels.any():
             continue
         plan += [np.zeros(len(joints))] * (steps - moves)
-        moved = _imagined_sticker(model, state, plan, moved_taxels, samples)
+        # imagination samples the prior: seeded by the evaluation seed, torch's stream untouched
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(EVAL_SEED_BASE + k)
+            still = _imagined_sticker(
+                model, state, [np.zeros(len(joints))] * steps, taxels, samples
+            )
+            moved = _imagined_sticker(model, state, plan, moved_taxels, samples)
         rows.append((posterior, still, moved, 1000 * moved_to))
     columns = np.array(rows).reshape(-1, 4)
     median = [float(np.median(c)) if len(c) else math.nan for c in columns.T]
