@@ -322,9 +322,9 @@ def cpu() -> Config:
     4): more removal, less reach for seed 0, so ``episodes`` stays 480. ``actor_critic.updates
     = 2`` (two actor updates per world-model update, 1.6x the cost per update) makes seeds 0
     and 1 worse (reach 10 and 6, removal 3 and 6): the stronger actor learns to touch the
-    sticker and leave, because imagination keeps little of the sticker once the hand moves
-    (``evaluation.diagnostics.sticker_in_imagination``: seed 0 0.07 drawn by the posterior,
-    0.09 after moving away).
+    sticker and leave; seed 0's model draws little of a sticker beside the pressed hand, in
+    the posterior (0.07) or in imagination (0.03 keeping still, 0.09 moving away;
+    ``evaluation.diagnostics.sticker_in_imagination``), so leaving costs it little.
     """
     base = paper()
     return dataclasses.replace(
