@@ -243,10 +243,8 @@ def self_prior_by_distance(
             log_prob = float(model.self_prior_log_prob(state)[0])
             mean_action = model.actor(model.features(state), deterministic=True)[0].cpu().numpy()
             before = env.task.hand_to_sticker_distance(physics)
-            start, joints = physics.joint_positions(), physics.controlled_joints
-            physics.set_joint_positions(
-                np.clip(start + joints.step_sizes * mean_action, joints.low, joints.high)
-            )
+            start = physics.joint_positions()
+            _step_joints(physics, mean_action)
             moved = (
                 env.task.hand_to_sticker_distance(physics)
                 if env.task.pose_is_valid(physics)
@@ -267,6 +265,15 @@ def self_prior_by_distance(
     }
 
 
+def _step_joints(physics, action: np.ndarray) -> None:
+    """Moves the controlled joints by one action, clipped to their ranges, as the task does
+    (without its workspace rule): for probes that try a move and set the pose back."""
+    joints = physics.controlled_joints
+    physics.set_joint_positions(
+        np.clip(physics.joint_positions() + joints.step_sizes * action, joints.low, joints.high)
+    )
+
+
 def _sticker_taxels(physics) -> np.ndarray:
     """The taxels the sticker lights and the hand does not press (the truth there is 1)."""
     return (physics.tactile(sticker_on=True) > 0.99) & (physics.tactile(sticker_on=False) < 0.01)
@@ -274,13 +281,9 @@ def _sticker_taxels(physics) -> np.ndarray:
 
 def _imagined_sticker(model, state, actions, taxels: np.ndarray, samples: int) -> float:
     """Mean decoded touch on ``taxels`` after imagining ``actions`` from ``state``."""
-    device = state.h.device
-    imagined = state.index(torch.zeros(samples, dtype=torch.long, device=device))
-    for action in actions:
-        a = torch.as_tensor(action, dtype=torch.float32, device=device)
-        imagined = model.world_model.rssm.prior(imagined, a.expand(samples, -1))
+    *_, imagined = _imagine_open_loop(model, state, actions, samples)
     tactile, _ = model.world_model.decode(imagined)
-    return float(tactile[:, torch.as_tensor(taxels, device=device)].mean())
+    return float(tactile[:, torch.as_tensor(taxels, device=tactile.device)].mean())
 
 
 @torch.no_grad()
@@ -326,13 +329,7 @@ def sticker_in_imagination(
         start, plan = physics.joint_positions(), []
         for _ in range(moves):
             plan.append(lattice_step_towards(env, far))
-            physics.set_joint_positions(
-                np.clip(
-                    physics.joint_positions() + joints.step_sizes * plan[-1],
-                    joints.low,
-                    joints.high,
-                )
-            )
+            _step_joints(physics, plan[-1])
         moved_to, moved_taxels = (
             env.task.hand_to_sticker_distance(physics),
             _sticker_taxels(physics),
@@ -378,15 +375,23 @@ def _filter(
     return np.asarray(totals), states
 
 
+def _imagine_open_loop(model: SelfPriorAgent, start: LatentState, actions, samples: int):
+    """Yields the imagined states after each of ``actions`` (open loop), from ``samples``
+    copies of the batch-1 state ``start`` (the prior samples each copy on its own)."""
+    device = start.h.device
+    state = start.index(torch.zeros(samples, dtype=torch.long, device=device))
+    for action in actions:
+        a = torch.as_tensor(action, dtype=torch.float32, device=device)
+        state = model.world_model.rssm.prior(state, a.expand(samples, -1))
+        yield state
+
+
 def _imagined_efe(model: SelfPriorAgent, start: LatentState, actions: np.ndarray, samples: int):
     """Sum over the steps of the mean imagined EFE of an open-loop action sequence."""
-    state = start.index(torch.zeros(samples, dtype=torch.long, device=start.h.device))
-    total = 0.0
-    for action in actions:
-        a = torch.as_tensor(action, dtype=torch.float32, device=start.h.device)
-        state = model.world_model.rssm.prior(state, a.expand(samples, -1))
-        total += float(model.efe(state)[0].mean())
-    return total
+    return sum(
+        float(model.efe(state)[0].mean())
+        for state in _imagine_open_loop(model, start, actions, samples)
+    )
 
 
 @torch.no_grad()
