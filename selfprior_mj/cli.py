@@ -289,10 +289,8 @@ def _add_threads(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
-    """Options of the Fig. 8 evaluation protocol."""
-    parser.add_argument("runs", nargs="+", metavar="RUN_DIR", help="trained run directories")
-    parser.add_argument("--seeds", type=int, default=16, help="evaluation seeds per run")
+def _add_protocol_arguments(parser: argparse.ArgumentParser) -> None:
+    """The evaluation protocol's options, shared by ``evaluate`` and ``grid``."""
     parser.add_argument(
         "--attach-step", type=int, default=100, help="step at which the sticker is attached"
     )
@@ -303,11 +301,18 @@ def add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
         help="steps after attachment in which touch and removal count (default: the rest of "
         "the episode)",
     )
-    parser.add_argument("--out", required=True, help="output folder (created if needed)")
     parser.add_argument("--no-random", action="store_true", help="skip the random baseline")
     parser.add_argument(
         "--stochastic", action="store_true", help="sample the agent's actions (default: mean)"
     )
+
+
+def add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of the Fig. 8 evaluation protocol."""
+    parser.add_argument("runs", nargs="+", metavar="RUN_DIR", help="trained run directories")
+    parser.add_argument("--seeds", type=int, default=16, help="evaluation seeds per run")
+    parser.add_argument("--out", required=True, help="output folder (created if needed)")
+    _add_protocol_arguments(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_threads(parser)
 
@@ -372,20 +377,7 @@ def add_grid_arguments(parser: argparse.ArgumentParser) -> None:
         default=0.0,
         help="with --backend ray: GPUs per trial (with --set training.device=cuda)",
     )
-    parser.add_argument(
-        "--attach-step", type=int, default=100, help="step at which the sticker is attached"
-    )
-    parser.add_argument("--episode-length", type=int, default=500, help="steps per episode")
-    parser.add_argument(
-        "--reach-window",
-        type=int,
-        help="steps after attachment in which touch and removal count (default: the rest of "
-        "the episode)",
-    )
-    parser.add_argument("--no-random", action="store_true", help="skip the random baseline")
-    parser.add_argument(
-        "--stochastic", action="store_true", help="sample the agent's actions (default: mean)"
-    )
+    _add_protocol_arguments(parser)
     parser.add_argument(
         "--heartbeat",
         type=float,
