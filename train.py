@@ -99,10 +99,18 @@ def _summary(name: str, result: dict) -> str:
         e for e in result["episodes"] if e["reached_at"] is not None and e["removed_at"] is None
     ]
     streaks = ", ".join(str(e["longest_in_reach"]) for e in kept_on) or "-"
-    return (
+    line = (
         f"{line}, turning back {100 * result['reversals']:4.1f}% of steps; "
         f"reached and not removed: {len(kept_on)} (longest in reach: {streaks} steps)"
     )
+    if "home_spread_mm" in result:
+        groups = ", ".join(map(str, result["unreached_rest_groups"])) or "-"
+        line += (
+            f"\n  {'':<15} at attachment the hand is {result['home_spread_mm']:.1f} mm from one "
+            f"place (median); never reached: {sum(result['unreached_rest_groups'])}, ending in "
+            f"groups (6 mm) of {groups}"
+        )
+    return line
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -25,7 +25,9 @@ from selfprior_mj.evaluation.evaluate import (
     agent_policy,
     evaluate_policy,
     evaluation_env,
+    home_spread_mm,
     random_policy,
+    rest_groups,
 )
 from selfprior_mj.evaluation.protocol import (
     ProtocolConfig,
@@ -202,11 +204,34 @@ def test_contact_tells_a_dithering_hand_from_one_that_settles_beside_the_sticker
     assert _trace([0, 0, 0], attach_step=None).contact(10)["reversals"] is None
 
 
+def test_places_and_rest_groups_find_where_a_hand_comes_to_rest() -> None:
+    """A trained actor parks the hand in one or two places whatever the sticker's: the hand's
+    position at attachment and at the window's end, and the groups those ends fall in."""
+    settle = _trace([0, 0, 1, 1.5, 3, 4, 5, 5, 5, 5, 5, 5])
+    assert settle.places(10) == {"hand_at_attach_mm": [0.0, 0.0], "hand_at_end_mm": [5.0, 0.0]}
+    assert settle.places(3)["hand_at_end_mm"] == [3.0, 0.0]  # attached at 1: the window ends at 4
+    assert _trace([0, 0], attach_step=None).places(10)["hand_at_end_mm"] is None
+    ends = [(50, 9), (49, 8), (51, 10), (10, 14), (11, 14), (80, 2)]
+    assert rest_groups(ends) == [3, 2, 1]
+    assert rest_groups(ends, radius_mm=0.5) == [1] * 6
+    assert rest_groups([]) == []
+    assert home_spread_mm([(9, 13), (9, 14), (10, 13), (40, 40)]) == pytest.approx(math.sqrt(0.5))
+    assert math.isnan(home_spread_mm([]))
+
+
 def test_episode_metrics_agree_with_evaluate_policy() -> None:
     """train.py's evaluate_policy and the protocol share one episode loop and one definition."""
     seeds = range(3)
     legacy = evaluate_policy(random_policy, "sticker_reach", seeds, 10, 40, 30)
-    assert set(legacy) == {"reach_rate", "removal_rate", "on_grid", "reversals", "episodes"}
+    assert set(legacy) == {
+        "reach_rate",
+        "removal_rate",
+        "on_grid",
+        "reversals",
+        "home_spread_mm",
+        "unreached_rest_groups",
+        "episodes",
+    }
     result = run_protocol(
         {},
         ProtocolConfig(seeds=seeds, attach_step=10, episode_length=40, reach_window=30),
@@ -216,7 +241,13 @@ def test_episode_metrics_agree_with_evaluate_policy() -> None:
         assert record["reached_at"] == episode.metrics["time_to_touch"]
         assert record["removed_at"] == episode.metrics["time_to_removal"]
         assert record["on_grid"] == pytest.approx(episode.metrics["on_grid"])
-        for key in ("closest_mm", "longest_in_reach", "reversals"):
+        for key in (
+            "closest_mm",
+            "longest_in_reach",
+            "reversals",
+            "hand_at_attach_mm",
+            "hand_at_end_mm",
+        ):
             assert record[key] == episode.metrics[key]
     assert episode_metrics(result.episodes[0].trace, 30) == result.episodes[0].metrics
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -31,9 +31,11 @@ __all__ = [
     "agent_policy",
     "evaluate_policy",
     "evaluation_env",
+    "home_spread_mm",
     "lattice_step_towards",
     "load_agent",
     "random_policy",
+    "rest_groups",
     "run_episode",
     "scripted_reach",
 ]
@@ -223,6 +225,45 @@ class EpisodeTrace:
             "reversals": float(turned[counted].mean()) if counted.any() else None,
         }
 
+    def places(self, reach_window: int) -> dict:
+        """Where the hand rests (evaluation only): ``hand_at_attach_mm``, its in-plane position
+        ``(u, v)`` in mm when the sticker goes on, and ``hand_at_end_mm``, where it is at the end
+        of the window of :meth:`outcome` (or of the episode). A trained actor brings the hand to
+        the same place before every attachment, and episodes that never reach tend to end in one
+        or two places whatever the sticker's (:func:`rest_groups`)."""
+        if self.attach_step is None:
+            return {"hand_at_attach_mm": None, "hand_at_end_mm": None}
+        end = min(self.attach_step + reach_window, self.steps)
+        return {
+            "hand_at_attach_mm": (1000 * self.hand[self.attach_step, :2]).tolist(),
+            "hand_at_end_mm": (1000 * self.hand[end, :2]).tolist(),
+        }
+
+
+def rest_groups(points_mm: Sequence[Sequence[float]], radius_mm: float = 6.0) -> list[int]:
+    """Sizes of groups of in-plane positions (mm), largest first: the first point left starts a
+    group and takes every point left within ``radius_mm`` of it, until none is left.
+
+    >>> rest_groups([(50, 9), (49, 8), (10, 14), (51, 10)])
+    [3, 1]
+    """
+    left = [np.asarray(p, dtype=float) for p in points_mm]
+    sizes = []
+    while left:
+        near = [bool(np.linalg.norm(p - left[0]) <= radius_mm) for p in left]
+        sizes.append(sum(near))
+        left = [p for p, n in zip(left, near, strict=True) if not n]
+    return sorted(sizes, reverse=True)
+
+
+def home_spread_mm(points_mm: Sequence[Sequence[float]]) -> float:
+    """Median distance (mm) of in-plane positions from their median position: how closely the
+    hand comes back to one place (uniform babbling ~33 mm at attachment on the 16 seeds)."""
+    points = np.asarray(points_mm, dtype=float).reshape(-1, 2)
+    if not len(points):
+        return math.nan
+    return float(np.median(np.linalg.norm(points - np.median(points, axis=0), axis=1)))
+
 
 def _first(since: np.ndarray, mask: np.ndarray) -> int | None:
     hits = np.flatnonzero(mask)
@@ -312,7 +353,11 @@ def evaluate_policy(
 
     Each record has ``seed``, ``reached_at``, ``removed_at`` (steps after attachment, see
     :meth:`EpisodeTrace.outcome`), ``closest_mm``, ``longest_in_reach`` and ``reversals`` (see
-    :meth:`EpisodeTrace.contact`) and ``on_grid`` (fraction of steps ending over the grid).
+    :meth:`EpisodeTrace.contact`), ``hand_at_attach_mm`` and ``hand_at_end_mm``
+    (:meth:`EpisodeTrace.places`) and ``on_grid`` (fraction of steps ending over the grid).
+    Over all records: the rates, ``home_spread_mm`` of the hand at attachment
+    (:func:`home_spread_mm`) and ``unreached_rest_groups``, the groups in which the episodes that
+    never reached end (:func:`rest_groups`).
     :mod:`selfprior_mj.evaluation.protocol` runs the full protocol of the paper's Fig. 8.
     """
     records = []
@@ -324,16 +369,22 @@ def evaluate_policy(
                 "seed": k,
                 **trace.outcome(reach_window),
                 **trace.contact(reach_window),
+                **trace.places(reach_window),
                 "on_grid": float(trace.on_grid[1:].sum() / episode_length),
             }
         )
     n = len(records)
+    unreached = [r for r in records if r["reached_at"] is None and r["hand_at_end_mm"]]
     return {
         "episodes": records,
         "reach_rate": sum(r["reached_at"] is not None for r in records) / n,
         "removal_rate": sum(r["removed_at"] is not None for r in records) / n,
         "on_grid": float(np.mean([r["on_grid"] for r in records])),
         "reversals": _mean_of([r["reversals"] for r in records]),
+        "home_spread_mm": home_spread_mm(
+            [r["hand_at_attach_mm"] for r in records if r["hand_at_attach_mm"]]
+        ),
+        "unreached_rest_groups": rest_groups([r["hand_at_end_mm"] for r in unreached]),
     }
 
 

@@ -167,7 +167,9 @@ def episode_metrics(trace: EpisodeTrace, reach_window: int = 400) -> dict:
     ``start_on_arm`` (whether the hand touched the arm at the first observation showing the
     sticker, ``None`` without attachment: §4.2's agent reached "even when the right hand was not
     initially touching the arm"), ``closest_mm``, ``longest_in_reach`` and ``reversals``
-    (:meth:`~selfprior_mj.evaluation.evaluate.EpisodeTrace.contact`), and ``efe_before_attach``, ``efe_while_attached``, ``efe_after_removal``: the mean
+    (:meth:`~selfprior_mj.evaluation.evaluate.EpisodeTrace.contact`), ``hand_at_attach_mm`` and
+    ``hand_at_end_mm`` (:meth:`~selfprior_mj.evaluation.evaluate.EpisodeTrace.places`), and
+    ``efe_before_attach``, ``efe_while_attached``, ``efe_after_removal``: the mean
     total EFE over the observations of each phase (``None`` when the policy scores no EFE or the
     phase never happens). After removal means from the first observation without the sticker on.
     """
@@ -202,6 +204,7 @@ def episode_metrics(trace: EpisodeTrace, reach_window: int = 400) -> dict:
         "time_to_removal": outcome["removed_at"],
         "on_grid": float(trace.on_grid[1:].mean()) if trace.steps else 0.0,
         **contact,
+        **trace.places(reach_window),
         "start_on_arm": (
             bool(trace.touching[on[0]]) if len(on) and trace.touching is not None else None
         ),
