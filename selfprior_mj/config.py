@@ -324,7 +324,13 @@ def cpu() -> Config:
     and 1 worse (reach 10 and 6, removal 3 and 6): the stronger actor learns to touch the
     sticker and leave; seed 0's model draws little of a sticker beside the pressed hand, in
     the posterior (0.07) or in imagination (0.03 keeping still, 0.09 moving away;
-    ``evaluation.diagnostics.sticker_in_imagination``), so leaving costs it little.
+    ``evaluation.diagnostics.sticker_in_imagination``), so leaving costs it little. The
+    paper's ``training.length = 50`` (with ``batch = 10``, the same 500 frames a batch) on seed 0
+    reaches 12 and removes 11 (every reach that stays ten steps removes), but on seeds 1 and 2
+    the world model never draws the sticker (decoded 0.01 and 0.02) and they reach and remove
+    1 and 2;
+    ``rssm.tactile_std = 0.7`` on seed 0 reaches 12 and removes 5 (touch and leave). See
+    ``docs/experiments.md``.
     """
     base = paper()
     return dataclasses.replace(
