@@ -297,6 +297,8 @@ def test_intervals_contain_their_point_estimates() -> None:
             "efe_before_attach": float(e),
             "efe_while_attached": float(e) + 10,
             "efe_after_removal": None,
+            "hand_at_attach_mm": [9.0 + float(g), 14.0],
+            "hand_at_end_mm": [50.0, 9.0] if r else [50.0 + 20 * float(g > 0.5), 9.0],
         }
         for r, t, g, e in zip(
             rng.random(20) < 0.6,
@@ -307,6 +309,11 @@ def test_intervals_contain_their_point_estimates() -> None:
         )
     ]
     summary = aggregate(metrics, reach_window=400)
+    unreached = [m for m in metrics if not m["reached"]]
+    far = sum(m["hand_at_end_mm"][0] > 60 for m in unreached)
+    groups = sorted([n for n in (len(unreached) - far, far) if n], reverse=True)
+    assert summary.pop("unreached_rest_groups") == groups
+    assert 0 < summary.pop("home_spread_mm") <= 0.5  # all at attachment within 1 mm along u
     stats = dict(summary) | {
         f"{start}/{rate}": stat
         for start, rates in summary.pop("by_start").items()

@@ -66,7 +66,9 @@ from selfprior_mj.evaluation.evaluate import (
     EpisodeTrace,
     agent_policy,
     evaluation_env,
+    home_spread_mm,
     random_policy,
+    rest_groups,
     run_episode,
 )
 
@@ -283,7 +285,12 @@ def aggregate(
     ``time_to_removal_censored`` counts the others as ``reach_window`` (a restricted mean, fair
     between policies that remove stickers at different rates). ``by_start`` gives the reach and
     removal rates of the episodes whose hand touched the arm when the sticker appeared
-    (``on_arm``) and of the others (``off_arm``).
+    (``on_arm``) and of the others (``off_arm``). Where the hand rests: ``home_spread_mm``, the
+    median distance of the hand at attachment from the episodes' median place
+    (:func:`~selfprior_mj.evaluation.evaluate.home_spread_mm`), and ``unreached_rest_groups``,
+    the 6 mm groups the never-reached episodes end in
+    (:func:`~selfprior_mj.evaluation.evaluate.rest_groups`). A policy has its place per run:
+    read these in ``per_run``; pooled over runs they mix the runs' places.
     """
 
     def stat(values: list[float | None]) -> dict:
@@ -307,6 +314,12 @@ def aggregate(
         "on_grid": stat([m["on_grid"] for m in metrics]),
         "closest_mm": stat([m.get("closest_mm") for m in metrics]),
         "reversals": stat([m.get("reversals") for m in metrics]),
+        "home_spread_mm": home_spread_mm(
+            [m["hand_at_attach_mm"] for m in metrics if m.get("hand_at_attach_mm")]
+        ),
+        "unreached_rest_groups": rest_groups(
+            [m["hand_at_end_mm"] for m in metrics if not m["reached"] and m.get("hand_at_end_mm")]
+        ),
         "by_start": {
             "on_arm": rates([m for m in metrics if m.get("start_on_arm") is True]),
             "off_arm": rates([m for m in metrics if m.get("start_on_arm") is False]),
