@@ -73,7 +73,13 @@ class RSSMConfig:
     min_std: float = 0.1
     """Lower bound of the stochastic state's standard deviation."""
     free_nats: float = 3.0
-    """KL below this many nats per step is not penalised."""
+    """KL below this many nats is not penalised (per step or over the batch: ``free_nats_over``)."""
+    free_nats_over: str = "step"
+    """Where the free nats clamp the KL: ``"step"``, each step's KL on its own (free bits, as
+    DreamerV3), so a step under ``free_nats`` gives neither prior nor posterior a KL gradient;
+    ``"batch"``, the KL's mean over the batch and its steps (Dreamer v1, on which the paper
+    builds), so every step has a gradient once the mean exceeds ``free_nats``. The paper's
+    table gives the value only."""
     kl_scale: float = 2.0
     """beta, the weight of the KL term."""
     kl_balance: float = 0.5
@@ -491,6 +497,7 @@ def validate(config: Config) -> None:
         (0 < ac.discount <= 1 and 0 <= ac.lambda_ <= 1, "discount in (0, 1], lambda_ in [0, 1]"),
         (0 <= config.self_prior.sticker_fraction <= 1, "self_prior.sticker_fraction in [0, 1]"),
         (0 <= config.rssm.kl_balance <= 1, "rssm.kl_balance must lie in [0, 1]"),
+        (config.rssm.free_nats_over in ("step", "batch"), "rssm.free_nats_over: step or batch"),
         (config.self_prior.episodes in ("all", "random"), "self_prior.episodes: all or random"),
         (
             config.self_prior.representation in REPRESENTATIONS,

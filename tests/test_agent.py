@@ -19,6 +19,7 @@ from selfprior_mj.evaluation import load_agent
 from selfprior_mj.self_prior import SelfPrior
 from selfprior_mj.training import Episode, Replay, SelfPriorAgent, extend, train
 from selfprior_mj.training.loop import EpisodePlan, collect, make_envs
+from selfprior_mj.world_model.rssm import free_nats
 
 ENV = tasks.load("sticker_reach")
 
@@ -198,6 +199,20 @@ def test_free_nats_stop_the_kl_gradient_below_three_nats() -> None:
     loss.backward()
     grads = [p.grad for p in wm.rssm.prior_net.parameters()]
     assert all(g is None or torch.count_nonzero(g) == 0 for g in grads)  # prior only meets the KL
+
+
+def test_free_nats_over_steps_or_over_the_batch_by_hand() -> None:
+    """Per step, a step under the free nats gets no gradient; over the batch, every step does
+    while the mean is above them (KL 1 and 5 nats, 2 free nats)."""
+    for over, value, grad in (("step", 3.5, [0.0, 0.5]), ("batch", 3.0, [0.5, 0.5])):
+        kl = torch.tensor([1.0, 5.0], requires_grad=True)
+        loss = free_nats(kl, 2.0, over)
+        loss.backward()
+        assert float(loss) == value
+        assert kl.grad.tolist() == grad
+    kl = torch.tensor([1.0, 2.0], requires_grad=True)
+    free_nats(kl, 2.0, "batch").backward()  # mean 1.5 < 2: no gradient at all
+    assert kl.grad.tolist() == [0.0, 0.0]
 
 
 def test_likelihood_standard_deviations_scale_each_modality_nll() -> None:

@@ -13,8 +13,9 @@ Pairing: the action fed with observation :math:`o_t` is :math:`a_{t-1}`, the act
 it (replay stores it that way; zero at an episode's first step, where the state also restarts).
 
 Eq. 14 with free nats and KL scale: :math:`\mathcal F = \beta \max(D_{KL}[q \| p], n_{free}) -
-\mathbb E_q[\log p(o|h,s)]`, the KL clamped per step (its gradient optionally balanced between
-prior and posterior, ``RSSMConfig.kl_balance``; plain by default).
+\mathbb E_q[\log p(o|h,s)]`, the KL clamped per step or over the batch
+(``RSSMConfig.free_nats_over``; :func:`free_nats`), its gradient optionally balanced between
+prior and posterior (``RSSMConfig.kl_balance``; plain by default).
 """
 
 from __future__ import annotations
@@ -149,6 +150,22 @@ def _balanced(posterior: LatentState, prior: LatentState, kl: Tensor, balance: f
     return 2 * balance * to_prior + 2 * (1 - balance) * to_posterior - kl.detach()
 
 
+def free_nats(kl: Tensor, nats: float, over: str) -> Tensor:
+    """The KL term of Eq. 14 under free nats, averaged: ``over="step"`` clamps each step's KL
+    at ``nats`` before the mean (a step under it has no gradient), ``over="batch"`` clamps the
+    mean (every step has a gradient while the mean is above ``nats``).
+
+    >>> kl = torch.tensor([1.0, 5.0])
+    >>> float(free_nats(kl, 2.0, "step")), float(free_nats(kl, 2.0, "batch"))
+    (3.5, 3.0)
+    """
+    if over == "step":
+        return torch.clamp(kl, min=nats).mean()
+    if over == "batch":
+        return torch.clamp(kl.mean(), min=nats)
+    raise ValueError(f"free nats over {over!r}: step or batch")
+
+
 class WorldModel(nn.Module):
     """Encoder, RSSM and decoders, with the loss of Eq. 14."""
 
@@ -208,10 +225,12 @@ class WorldModel(nn.Module):
         sigma = self.config.proprioception_std
         proprio_nll = 0.5 * ((proprioception - batch["proprioception"]) / sigma).square().sum(-1)
         kl = kl_divergence(posterior.distribution, prior.distribution).sum(-1)
-        kl_loss = self.config.kl_scale * torch.clamp(
-            _balanced(posterior, prior, kl, self.config.kl_balance), min=self.config.free_nats
+        kl_loss = self.config.kl_scale * free_nats(
+            _balanced(posterior, prior, kl, self.config.kl_balance),
+            self.config.free_nats,
+            self.config.free_nats_over,
         )
-        loss = (tactile_nll + proprio_nll + kl_loss).mean()
+        loss = (tactile_nll + proprio_nll).mean() + kl_loss
         terms = {
             "tactile_nll": tactile_nll.mean(),
             "proprioception_nll": proprio_nll.mean(),
