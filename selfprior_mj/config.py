@@ -269,9 +269,13 @@ def cpu() -> Config:
 
     Changes from :func:`paper`, each with its reason:
 
-    - ``training.envs = 8``, ``episode_length = 250``, ``episodes = 480``, ``initial_episodes =
+    - ``training.envs = 8``, ``episode_length = 250``, ``episodes = 800``, ``initial_episodes =
       64``: 8 vectorised environments fill the replay faster at no cost (stepping is <1% of the
-      time); shorter episodes give more episode starts and sticker events per step.
+      time); shorter episodes give more episode starts and sticker events per step. 800
+      episodes (3,680 updates after pretraining, ~76 min here): seed 0 from scratch reaches 16
+      and removes 15 of 16 (``runs/e800-seed0``; at 480 episodes 15 and 9, at 640 12 and 10);
+      seed 3 trained on from 480 to 800 reaches 13 and removes 12 (at 480: 13 and 8); seed 1
+      trained on from 640 to 800 falls to 3 and 3 (at 480: 7 and 4, at 640: 10 and 9).
     - ``training.pretrain_updates = 4000``: the world model and the self-prior first learn from
       the 64 babbling episodes alone. Interleaved from the start, the actor trained on a model
       that did not yet draw the sticker (tactile NLL ~30 nats for the first ~1,500 updates); after
@@ -312,7 +316,7 @@ def cpu() -> Config:
       only (the authors' later code does the same), so the familiar self stays the one of motor
       babbling instead of drifting to wherever the policy keeps the hand.
 
-      With these two, on the 16 evaluation seeds: training seed 0 reaches 15 and removes 9
+      With these two, at 480 episodes, on the 16 evaluation seeds: seed 0 reaches 15 and removes 9
       (``runs/cpu-v4``, the same continued from its model-only run: 14 and 6), seed 1 reaches 7
       and removes 4, seed 2 3 and 2, seed 3 13 and 8; without them (``runs/cpu-v2``) 3 and 3;
       random babbling 5 and 4. Seed 2's world model never learned to draw the sticker (decoded
@@ -323,9 +327,7 @@ def cpu() -> Config:
     it leaves seed 1 as it was (7 and 2 at 640), and from scratch with 640 episodes it makes seeds
     0 and 3 worse (reach 10 and 10, removal 6 and 8): every touch becomes less familiar than none
     (clean touch -6.2 nats against +10.9, seed 0) and the hand keeps off the skin (over the grid
-    23% and 11% of steps). More episodes alone: seed 3 removes 8, 11, 12 at 480, 640, 800; from
-    scratch at 640, seeds 0 and 1 reach 12 and 10 (at 480: 15 and 7) and remove 10 and 9 (9 and
-    4): more removal, less reach for seed 0, so ``episodes`` stays 480. ``actor_critic.updates
+    23% and 11% of steps). ``actor_critic.updates
     = 2`` (two actor updates per world-model update, 1.6x the cost per update) makes seeds 0
     and 1 worse (reach 10 and 6, removal 3 and 6): the stronger actor learns to touch the
     sticker and leave; seed 0's model draws little of a sticker beside the pressed hand, in
@@ -351,7 +353,7 @@ def cpu() -> Config:
             base.training,
             envs=8,
             episode_length=250,
-            episodes=480,
+            episodes=800,
             initial_episodes=64,
             pretrain_updates=4000,
             updates_per_episode=5,
