@@ -23,6 +23,8 @@ MODALITIES = ("touch+proprioception", "touch", "proprioception")
 """What a self-prior can see (``SelfPriorConfig.modalities``)."""
 REPRESENTATIONS = ("likelihood", "decoded")
 """Which embedding of what it sees it models (``SelfPriorConfig.representation``)."""
+FREE_NATS_OVER = ("step", "batch")
+"""Where the free nats clamp the KL (``RSSMConfig.free_nats_over``)."""
 
 __all__ = [
     "MODALITIES",
@@ -499,7 +501,10 @@ def validate(config: Config) -> None:
         (0 < ac.discount <= 1 and 0 <= ac.lambda_ <= 1, "discount in (0, 1], lambda_ in [0, 1]"),
         (0 <= config.self_prior.sticker_fraction <= 1, "self_prior.sticker_fraction in [0, 1]"),
         (0 <= config.rssm.kl_balance <= 1, "rssm.kl_balance must lie in [0, 1]"),
-        (config.rssm.free_nats_over in ("step", "batch"), "rssm.free_nats_over: step or batch"),
+        (
+            config.rssm.free_nats_over in FREE_NATS_OVER,
+            f"rssm.free_nats_over must be one of {', '.join(FREE_NATS_OVER)}",
+        ),
         (config.self_prior.episodes in ("all", "random"), "self_prior.episodes: all or random"),
         (
             config.self_prior.representation in REPRESENTATIONS,
