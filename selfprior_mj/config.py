@@ -228,6 +228,9 @@ class TrainingConfig:
     threads: int = 0
     """torch threads (0: leave torch's default)."""
     device: str = "cpu"
+    compile: bool = False
+    """Run the heavy pieces of an update through ``torch.compile`` (``SelfPriorAgent``): the
+    same model and losses, faster once compiled; ``false`` runs them eagerly, for debugging."""
 
 
 @dataclass(frozen=True)
@@ -314,6 +317,10 @@ def cpu() -> Config:
       taxels), so in imagination keeping still looked as familiar as having no sticker; at 0.8
       the sticker stays (28-97 taxels) and the self-prior ranks the frames most sharply of all
       settings measured (sticker alone -63.1 nats, hidden under the hand +19.4).
+    - ``training.threads = 2``, ``training.compile = true``: the update on both cores of a
+      2-core machine, its heavy pieces through ``torch.compile`` (the same losses; a grid runs
+      one thread per trial, and ``training.compile=false`` runs eagerly for debugging). See
+      ``benchmarks/train_speed.py``.
     - ``self_prior.episodes = "random"``: the self-prior learns from the babbling episodes
       only (the authors' later code does the same), so the familiar self stays the one of motor
       babbling instead of drifting to wherever the policy keeps the hand.
@@ -365,7 +372,8 @@ def cpu() -> Config:
             babbling_bias=(0.0, 0.0, -0.3),
             checkpoint_every=40,
             eval_every=80,
-            threads=1,
+            threads=2,
+            compile=True,
         ),
     )
 
@@ -397,6 +405,8 @@ def debug() -> Config:
             eval_every=0,
             eval_episodes=1,
             sticker_attach=(0, 10),
+            threads=1,
+            compile=False,
         ),
     )
 

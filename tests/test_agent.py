@@ -516,7 +516,7 @@ def test_the_actor_learns_to_approach_a_target_in_a_known_world(gradient, update
     agent.world_model.rssm.prior = _KnownWorld.prior
     generator, rng = torch.Generator().manual_seed(0), np.random.default_rng(0)
     for _ in range(updates):
-        agent._behaviour(_KnownWorld.starts(config, 256, generator), rng)
+        agent._learn_behaviour_once(_KnownWorld.starts(config, 256, generator), rng)
     with torch.no_grad():
         states = _KnownWorld.starts(config, 500, generator)
         action = agent.actor(agent.features(states), deterministic=True)[:, :2]

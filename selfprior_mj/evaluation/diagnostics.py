@@ -40,7 +40,7 @@ from selfprior_mj.evaluation.evaluate import (
     scripted_reach,
 )
 from selfprior_mj.training.agent import SelfPriorAgent
-from selfprior_mj.world_model import LatentState
+from selfprior_mj.world_model import Imagination, LatentState, imagine, open_loop
 
 __all__ = [
     "FRAME_TYPES",
@@ -281,8 +281,10 @@ def _sticker_taxels(physics) -> np.ndarray:
 
 def _imagined_sticker(model, state, actions, taxels: np.ndarray, samples: int) -> float:
     """Mean decoded touch on ``taxels`` after imagining ``actions`` from ``state``."""
-    *_, imagined = _imagine_open_loop(model, state, actions, samples)
-    tactile, _ = model.world_model.decode(imagined)
+    imagined = _imagine_open_loop(model, state, actions, samples)
+    last = imagined.states
+    last = LatentState(last.h[-1], last.s[-1], last.mean[-1], last.std[-1])
+    tactile, _ = model.world_model.decode(last)
     return float(tactile[:, torch.as_tensor(taxels, device=tactile.device)].mean())
 
 
@@ -375,23 +377,22 @@ def _filter(
     return np.asarray(totals), states
 
 
-def _imagine_open_loop(model: SelfPriorAgent, start: LatentState, actions, samples: int):
-    """Yields the imagined states after each of ``actions`` (open loop), from ``samples``
-    copies of the batch-1 state ``start`` (the prior samples each copy on its own)."""
+def _imagine_open_loop(
+    model: SelfPriorAgent, start: LatentState, actions, samples: int
+) -> Imagination:
+    """The imagination (``world_model.imagine``) of an open-loop action sequence from
+    ``samples`` copies of the batch-1 state ``start`` (the prior samples each copy on its own)."""
     device = start.h.device
-    state = start.index(torch.zeros(samples, dtype=torch.long, device=device))
-    for action in actions:
-        a = torch.as_tensor(action, dtype=torch.float32, device=device)
-        state = model.world_model.rssm.prior(state, a.expand(samples, -1))
-        yield state
+    copies = start.index(torch.zeros(samples, dtype=torch.long, device=device))
+    return imagine(model.world_model.rssm.prior, copies, open_loop(actions), len(actions))
 
 
 def _imagined_efe(model: SelfPriorAgent, start: LatentState, actions: np.ndarray, samples: int):
     """Sum over the steps of the mean imagined EFE of an open-loop action sequence."""
-    return sum(
-        float(model.efe(state)[0].mean())
-        for state in _imagine_open_loop(model, start, actions, samples)
-    )
+    if not len(actions):
+        return 0.0
+    future = _imagine_open_loop(model, start, actions, samples).future
+    return float(model.efe(future)[0].mean(-1).sum())
 
 
 @torch.no_grad()

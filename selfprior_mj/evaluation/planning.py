@@ -22,7 +22,7 @@ import torch
 from torch import Tensor
 
 from selfprior_mj.training.agent import SelfPriorAgent
-from selfprior_mj.world_model import LatentState
+from selfprior_mj.world_model import LatentState, imagine, open_loop
 
 __all__ = ["mpc_policy", "plan_first_action"]
 
@@ -50,7 +50,7 @@ def plan_first_action(
     """The first action ``(n_actions,)`` of the cheapest imagined sequence from ``state`` (batch 1).
 
     Example:
-        >>> from selfprior_mj.world_model import LatentState
+        >>> from selfprior_mj.world_model import LatentState, imagine, open_loop
         >>> move = lambda s, a: LatentState(s.h + 0.1 * a, s.s, s.mean, s.std)
         >>> to_target = lambda s: (s.h - torch.tensor([1.0, -1.0])).norm(dim=-1)
         >>> start = LatentState(torch.zeros(1, 2), torch.zeros(1, 1), torch.zeros(1, 1), torch.ones(1, 1))
@@ -62,14 +62,16 @@ def plan_first_action(
     actions = torch.rand(sequences, horizon, n_actions, generator=generator) * 2 - 1
     half = sequences // 2
     actions[:half] = actions[:half, :1].expand(-1, horizon, -1)
-    s = LatentState(
+    start = LatentState(
         *(x.expand(sequences, -1) for x in (state.h, state.mean, state.mean, state.std))
     )
-    total = torch.zeros(sequences)
-    for t in range(horizon):
-        s = prior(s, actions[:, t])
-        s = LatentState(s.h, s.mean, s.mean, s.std)  # the prior's mean: no sampling noise
-        total += cost(s)
+
+    def mean_prior(s: LatentState, a: Tensor) -> LatentState:
+        s = prior(s, a)
+        return LatentState(s.h, s.mean, s.mean, s.std)  # the prior's mean: no sampling noise
+
+    imagined = imagine(mean_prior, start, open_loop(actions.transpose(0, 1)), horizon)
+    total = cost(imagined.future).sum(0)
     return actions[total.argmin(), 0]
 
 

@@ -358,12 +358,9 @@ def _training_state(run_dir: Path, config: configs.Config) -> str:
 
 def _progress(run_dir: Path) -> dict:
     """The checkpoint's ``progress``: episodes, updates and seconds of training so far."""
-    import torch
+    from selfprior_mj.training.checkpoint import read_checkpoint
 
-    from selfprior_mj.training.loop import CHECKPOINT
-
-    checkpoint = torch.load(run_dir / CHECKPOINT, map_location="cpu", weights_only=False)
-    return checkpoint["progress"]
+    return read_checkpoint(run_dir)["progress"]
 
 
 def trial_finished(spec: GridSpec, seed: int) -> bool:
@@ -521,10 +518,10 @@ def run_trial(task: TrialTask) -> TrialResult:
         config = spec.config()
         state = _training_state(run_dir, config)
         if state == "new":
-            train(config, run_dir, seed=seed, progress=False)
+            train(config, run_dir, seed=seed, progress=False, threads=task.threads)
             result.action = "trained"
         elif state == "interrupted":
-            train(config, run_dir, seed=seed, resume=True, progress=False)
+            train(config, run_dir, seed=seed, resume=True, progress=False, threads=task.threads)
             result.action = "resumed"
         else:
             result.action = "evaluated"

@@ -1,19 +1,28 @@
 r"""The deep active-inference agent: world model, self-prior, actor and utility, and one update.
 
-One update (``SelfPriorAgent.update``) on a replay batch of B sequences of L steps:
+One update (``SelfPriorAgent.update``) on a replay batch of B sequences of L steps reads as the
+paper's pieces, one method each (equation numbers count the paper's numbered equations, its
+first being ``\label{equation_3}``; ``docs/equations.md`` maps each to its code):
 
-1. World model by Eq. 14 (reconstruction + beta * free-nats-clamped KL).
-2. Self-prior by Eq. 15 on the batch's embedded observations :math:`\hat o_t` (posterior states,
-   gradients stopped), frames of sticker episodes weighted to ``sticker_fraction`` of the total;
-   with ``self_prior.episodes = "random"`` only the sequences from babbling episodes.
-3. Imagination: from posterior start states, the actor acts for H steps in the prior; each
-   imagined state's EFE terms are computed, the world model and self-prior frozen (their
-   parameters get no gradient; the actions' gradient flows through them).
-4. Utility regresses the lambda-returns of EFE (bootstrapped by a slow copy); the actor lowers
-   them, normalised by their 5-95th percentile range (EMA), plus the action-entropy term: by
+1. ``_learn_world_model``: variational free energy, Eq. 20 (``\label{eq:continuous_free_energy}``):
+   reconstruction + beta * the free-nats-clamped KL.
+2. ``_learn_self_prior``: the self-prior objective, Eq. 14 (§3.2), on the batch's embedded
+   observations :math:`\hat o_t` (posterior states, gradients stopped), frames of sticker
+   episodes weighted to ``sticker_fraction`` of the total; with ``self_prior.episodes =
+   "random"`` only the sequences from babbling episodes.
+3. ``_imagine_returns``: one imagination (``world_model.imagine``) from posterior start states
+   under the actor for H steps, the expected free energy of every imagined state (Eqs. 6-7) and
+   its lambda-returns (Eq. 21, Appendix A.3), with the world model, self-prior and slow utility
+   frozen (their parameters get no gradient; the actions' gradient flows through them).
+4. ``_learn_behaviour_once``: the utility regresses the lambda-returns; the actor lowers them,
+   normalised by their 5-95th percentile range (EMA), plus the action-entropy term: by
    backpropagation through the imagined trajectory (``actor_critic.gradient = "dynamics"``, the
    default, as Dreamer does for continuous actions) or by the score function with the utility
    as baseline (``"reinforce"``).
+
+With ``training.compile`` the three heavy pieces (the world-model loss, the self-prior loss and
+the imagination with its returns) run through ``torch.compile``; the same code runs eagerly
+without it (for debugging, and wherever compilation is unavailable).
 
 Nothing but the agent's own observations enters 1-4. The only exception is the pipeline-
 validation preset (``efe.privileged_reward``), whose head regresses the true hand-sticker
@@ -35,7 +44,7 @@ from selfprior_mj.config import Config
 from selfprior_mj.efe import ExpectedFreeEnergy, PreferredPrior
 from selfprior_mj.encoder import normalise_proprioception
 from selfprior_mj.self_prior import SelfPrior
-from selfprior_mj.world_model import LatentState, WorldModel
+from selfprior_mj.world_model import Imagination, LatentState, WorldModel, imagine
 
 __all__ = ["NonFiniteLoss", "SelfPriorAgent"]
 
@@ -124,6 +133,16 @@ class SelfPriorAgent(nn.Module):
             "actor": torch.optim.AdamW(self.actor.parameters(), lr=ac.lr),
             "utility": torch.optim.AdamW(self.utility.parameters(), lr=ac.utility_lr),
         }
+        # The heavy pieces of an update, compiled once per run when ``training.compile`` is set
+        # (acting, at batch 1 to 8, stays eager: compiling does not speed it up).
+        fast = {
+            "world_model_loss": self.world_model.loss,
+            "self_prior_loss": self.self_prior.loss,
+            "imagine_returns": self._imagine_returns,
+        }
+        if config.training.compile:
+            fast = {name: torch.compile(fn) for name, fn in fast.items()}
+        self._fast = fast
 
     # -- observations -----------------------------------------------------------------------
 
@@ -156,15 +175,12 @@ class SelfPriorAgent(nn.Module):
         is_first: Tensor,
         deterministic: bool = False,
     ) -> tuple[Tensor, LatentState]:
-        """Filters one observation per environment and returns actions and the new state."""
-        rssm = self.world_model.rssm
-        keep = (~is_first).float()[:, None]
-        state = LatentState(state.h * keep, state.s * keep, state.mean, state.std)
-        prior = rssm.prior(state, prev_action * keep)
+        """Filters one observation per environment (``RSSM.filter_step``) and returns the
+        actions of :math:`q(a|s)` and the new posterior state."""
         embedding = self.world_model.encoder(tactile, self.normalise(proprioception))
-        mean, std = rssm.posterior(prior.h, embedding)
-        sample = mean if deterministic else mean + std * torch.randn_like(std)
-        posterior = LatentState(prior.h, sample, mean, std)
+        posterior, _ = self.world_model.rssm.filter_step(
+            state, prev_action, embedding, is_first, deterministic
+        )
         action = self.actor(self.features(posterior), deterministic=deterministic)
         return action, posterior
 
@@ -189,23 +205,37 @@ class SelfPriorAgent(nn.Module):
 
     # -- learning ---------------------------------------------------------------------------
 
-    def _optimise(self, name: str, loss: Tensor, parameters: list[Tensor]) -> float:
-        if not torch.isfinite(loss):
-            raise NonFiniteLoss(f"the {name} loss is {loss.item()}")
-        optimiser = self.optimisers[name]
-        optimiser.zero_grad(set_to_none=True)
-        loss.backward()
-        norm = nn.utils.clip_grad_norm_(parameters, self.config.training.grad_clip)
-        optimiser.step()
-        return float(norm)
-
     def update(
         self, batch: dict[str, np.ndarray], rng: np.random.Generator, behaviour: bool = True
     ) -> dict[str, float]:
         """One update of every network on a replay batch (``behaviour=False``: the world model
-        and the self-prior only); returns the logged scalars."""
+        and the self-prior only); returns the logged scalars.
+
+        ``rng`` is the training's numpy stream (it draws the imagination starts); torch's
+        global stream draws every sample of the networks.
+        """
+        data = self._batch_tensors(batch)
+        metrics: dict[str, float] = {}
+        posterior = self._learn_world_model(data, batch, metrics)
+        if self.config.efe.self_prior > 0:  # nothing would use a self-prior of weight 0
+            self._learn_self_prior(posterior, batch, metrics)
+        if behaviour:
+            metrics.update(self.learn_behaviour(posterior.flatten(), rng))
+        return metrics
+
+    def learn_behaviour(self, start: LatentState, rng: np.random.Generator) -> dict[str, float]:
+        """``actor_critic.updates`` actor-and-utility updates by imagination from ``start``
+        (posterior states); returns the last one's scalars. Used by :meth:`update` and by
+        ``training.offline``, so both honour the same setting."""
+        for _ in range(self.config.actor_critic.updates):
+            metrics = self._learn_behaviour_once(start, rng)
+        return metrics
+
+    # The pieces of an update, in the paper's order.
+
+    def _batch_tensors(self, batch: dict[str, np.ndarray]) -> dict[str, Tensor]:
         device = self.proprio_low.device
-        data = {
+        return {
             "tactile": torch.as_tensor(batch["tactile"], device=device),
             "proprioception": self.normalise(
                 torch.as_tensor(batch["proprioception"], device=device)
@@ -213,12 +243,15 @@ class SelfPriorAgent(nn.Module):
             "prev_action": torch.as_tensor(batch["prev_action"], device=device),
             "is_first": torch.as_tensor(batch["is_first"], device=device),
         }
-        metrics: dict[str, float] = {}
 
-        # 1. World model (Eq. 14).
-        loss, terms, posterior = self.world_model.loss(data)
+    def _learn_world_model(
+        self, data: dict[str, Tensor], batch: dict[str, np.ndarray], metrics: dict[str, float]
+    ) -> LatentState:
+        """Variational free energy, Eq. 20 (``\\label{eq:continuous_free_energy}``), on the
+        batch (``WorldModel.loss``); returns the posterior states, detached."""
+        loss, terms, posterior = self._fast["world_model_loss"](data)
         if self.privileged_head is not None:
-            target = torch.as_tensor(batch["privileged"], device=device)
+            target = torch.as_tensor(batch["privileged"], device=loss.device)
             latent = torch.cat([posterior.h, posterior.s], -1).detach()
             head_loss = (self.privileged_head(latent).squeeze(-1) - target).square().mean()
             loss = loss + head_loss
@@ -229,57 +262,41 @@ class SelfPriorAgent(nn.Module):
         metrics["grad_norm/world_model"] = self._optimise("world_model", loss, params)
         metrics["loss/world_model"] = loss.item()
         metrics.update({f"loss/{k}": v.item() for k, v in terms.items()})
-        posterior = posterior.detach()
+        return posterior.detach()
 
-        # 2. Self-prior (Eq. 15); skipped when EFE gives it no weight (nothing would use it).
-        if self.config.efe.self_prior > 0:
-            sequences, sticker = posterior, batch["sticker"]
-            if self.config.self_prior.episodes == "random":  # babbling sequences only
-                keep = batch["random"]
-                sequences = posterior.index(torch.as_tensor(np.flatnonzero(keep), device=device))
-                sticker = sticker[keep]
-            if len(sticker):
-                metrics.update(self._update_self_prior(sequences, sticker))
-
-        # 3-4. Imagination, utility and actor.
-        if behaviour:
-            metrics.update(self.learn_behaviour(posterior.flatten(), rng))
-        return metrics
-
-    def learn_behaviour(self, start: LatentState, rng: np.random.Generator) -> dict[str, float]:
-        """``actor_critic.updates`` actor-and-utility updates by imagination from ``start``
-        (posterior states); returns the last one's scalars. Used by :meth:`update` and by
-        ``training.offline``, so both honour the same setting."""
-        for _ in range(self.config.actor_critic.updates):
-            metrics = self._behaviour(start, rng)
-        return metrics
-
-    def _update_self_prior(
-        self, posterior: LatentState, sticker_episodes: np.ndarray
-    ) -> dict[str, float]:
-        """Eq. 15 on the batch's embedded observations, sticker-episode frames weighted to
-        ``sticker_fraction``."""
-        device = self.proprio_low.device
-        metrics: dict[str, float] = {}
+    def _learn_self_prior(
+        self, posterior: LatentState, batch: dict[str, np.ndarray], metrics: dict[str, float]
+    ) -> None:
+        """The self-prior objective, Eq. 14 (§3.2, unlabelled: :math:`\\min_\\xi \\mathbb
+        E_{o \\sim \\mathcal D}[-\\log \\tilde p_\\xi(o)]`), on the batch's embedded observations
+        (posterior states), sticker-episode frames weighted to ``self_prior.sticker_fraction``
+        (§4.2); with ``self_prior.episodes = "random"`` on the babbling sequences only."""
+        sticker = batch["sticker"]
+        if self.config.self_prior.episodes == "random":
+            keep = batch["random"]
+            index = torch.as_tensor(np.flatnonzero(keep), device=posterior.h.device)
+            posterior = posterior.index(index)
+            sticker = sticker[keep]
+        if not len(sticker):
+            return
         with torch.no_grad():
             embedded = self.self_prior_input(posterior)
-        sticker = torch.as_tensor(sticker_episodes, device=device)[:, None].expand(
-            embedded.shape[:2]
-        )
-        weights = self._sticker_weights(sticker.float())
+        on = torch.as_tensor(sticker, device=embedded.device)[:, None].expand(embedded.shape[:2])
+        weights = self._sticker_weights(on.float())
         self.self_prior.update_statistics(embedded, weights)
-        prior_loss, log_prob = self.self_prior.loss(embedded, weights)
+        loss, log_prob = self._fast["self_prior_loss"](embedded, weights)
         metrics["grad_norm/self_prior"] = self._optimise(
-            "self_prior", prior_loss, list(self.self_prior.parameters())
+            "self_prior", loss, list(self.self_prior.parameters())
         )
-        metrics["loss/self_prior"] = prior_loss.item()
-        if bool(sticker.any()):
-            metrics["self_prior/log_prob_sticker_episodes"] = float(log_prob[sticker].mean())
-        if bool((~sticker).any()):
-            metrics["self_prior/log_prob_clean_episodes"] = float(log_prob[~sticker].mean())
-        return metrics
+        metrics["loss/self_prior"] = loss.item()
+        if bool(on.any()):
+            metrics["self_prior/log_prob_sticker_episodes"] = float(log_prob[on].mean())
+        if bool((~on).any()):
+            metrics["self_prior/log_prob_clean_episodes"] = float(log_prob[~on].mean())
 
     def _sticker_weights(self, sticker: Tensor) -> Tensor:
+        """Importance weights that give sticker-episode frames ``sticker_fraction`` of the
+        total (mean weight 1)."""
         fraction = self.config.self_prior.sticker_fraction
         n_sticker = sticker.sum()
         n_clean = sticker.numel() - n_sticker
@@ -290,38 +307,65 @@ class SelfPriorAgent(nn.Module):
             * sticker.numel()
         )
 
-    def _behaviour(self, start: LatentState, rng: np.random.Generator) -> dict[str, float]:
-        ac = self.config.actor_critic
-        count = ac.start_states or len(start.h)
+    def _imagination_starts(self, start: LatentState, rng: np.random.Generator) -> LatentState:
+        """``actor_critic.start_states`` of the batch's posterior states (0: all), drawn by
+        ``rng`` without replacement."""
+        count = self.config.actor_critic.start_states or len(start.h)
         if count < len(start.h):
-            start = start.index(torch.as_tensor(rng.choice(len(start.h), count, replace=False)))
+            index = torch.as_tensor(rng.choice(len(start.h), count, replace=False))
+            start = start.index(index.to(start.h.device))
+        return start
+
+    def _actor_policy(self, state: LatentState, tau: int) -> tuple[Tensor, Tensor | None]:
+        """The actor in imagination: a reparameterised sample and its log-probability (for
+        the entropy term) with ``gradient = "dynamics"``; a plain sample otherwise."""
+        distribution = self.actor.distribution(self.features(state))
+        if self.config.actor_critic.gradient != "dynamics":
+            return distribution.sample(), None
+        action = distribution.rsample()
+        return action, distribution.log_prob(action.clamp(-_EDGE, _EDGE))
+
+    def _imagine_returns(self, start: LatentState) -> tuple[Imagination, Tensor, dict, Tensor]:
+        """One imagination (:func:`~selfprior_mj.world_model.imagine`) from ``start`` under
+        the actor, the expected free energy of each state reached (``efe``: Eq. 6,
+        ``\\label{eq:preferred_prior_decomposition_in_efe}``, with the self-prior as the
+        preferred prior, Eq. 7, ``\\label{eq:efe_with_self_prior}``) and its
+        :math:`\\lambda`-returns :math:`G^\\lambda_t` (Eq. 21, Appendix A.3, unlabelled),
+        bootstrapped by the slow utility. Returns ``(imagination, costs, terms, returns)``."""
+        ac = self.config.actor_critic
+        imagined = imagine(self.world_model.rssm.prior, start, self._actor_policy, ac.horizon)
+        costs, terms = self.efe(imagined.future)
+        values = self.utility_target(self.features(imagined.states))
+        returns = lambda_returns(costs, values, ac.discount, ac.lambda_)
+        return imagined, costs, terms, returns
+
+    @torch.no_grad()
+    def _update_return_scale(self, returns: Tensor) -> None:
+        """EMA of the 5th-95th percentile range of the returns (at least 1): the actor's
+        objective is normalised by it, as in DreamerV3 and the authors' later code."""
+        quantiles = torch.tensor([0.05, 0.95], device=returns.device)
+        low, high = torch.quantile(returns.detach().flatten(), quantiles)
+        self.return_scale.lerp_(torch.clamp(high - low, min=1.0), 0.01)
+
+    def _learn_behaviour_once(
+        self, start: LatentState, rng: np.random.Generator
+    ) -> dict[str, float]:
+        """Appendix A.3 (Eq. 21): the utility :math:`g_\\psi` regresses :math:`G^\\lambda_t`
+        and the actor :math:`q_\\theta` lowers it, with the action-entropy term of Eq. 4
+        (``\\label{eq:efe}``). Only the actor learns from imagination: the models it imagines
+        with are frozen (their parameters get no gradient; the actions' gradient flows through
+        them)."""
+        ac = self.config.actor_critic
         dynamics = ac.gradient == "dynamics"
-        rssm = self.world_model.rssm
-        states, actions, log_probs = [start], [], []
-        # Only the actor learns from imagination: the models it imagines with are frozen.
+        start = self._imagination_starts(start, rng)
         frozen = [self.world_model, self.self_prior, self.utility_target]
         if self.privileged_head is not None:
             frozen.append(self.privileged_head)
         with _frozen(frozen), torch.set_grad_enabled(dynamics):
-            state = start
-            for _ in range(ac.horizon):
-                distribution = self.actor.distribution(self.features(state))
-                action = distribution.rsample() if dynamics else distribution.sample()
-                if dynamics:
-                    log_probs.append(distribution.log_prob(action.clamp(-_EDGE, _EDGE)))
-                actions.append(action)
-                state = rssm.prior(state, action)
-                states.append(state)
-            trajectory = LatentState.stack(states, dim=0)  # (H + 1, N, ...)
-            future = LatentState(*(getattr(trajectory, k)[1:] for k in ("h", "s", "mean", "std")))
-            costs, terms = self.efe(future)
-            values = self.utility_target(self.features(trajectory))
-            returns = lambda_returns(costs, values, ac.discount, ac.lambda_)
-        with torch.no_grad():
-            quantiles = torch.tensor([0.05, 0.95], device=returns.device)
-            low, high = torch.quantile(returns.detach().flatten(), quantiles)
-            self.return_scale.lerp_(torch.clamp(high - low, min=1.0), 0.01)
-        features = self.features(trajectory).detach()
+            imagined, costs, terms, returns = self._fast["imagine_returns"](start)
+        self._update_return_scale(returns)
+        # Utility: (g(s_t) - G^lambda_t)^2 / 2 over the imagined states, targets stopped.
+        features = self.features(imagined.states).detach()
         baseline = self.utility(features[:-1])
         target = returns.detach()
         utility_loss = 0.5 * (baseline - target).square().mean()
@@ -330,17 +374,17 @@ class SelfPriorAgent(nn.Module):
                 "utility", utility_loss, list(self.utility.parameters())
             )
         }
-        if dynamics:
-            log_prob = torch.stack(log_probs)
-        else:  # imagined without a graph: score the sampled actions again, with one
-            distribution = self.actor.distribution(features[:-1])
-            log_prob = distribution.log_prob(torch.stack(actions).clamp(-_EDGE, _EDGE))
-        entropy = -log_prob.mean()
+        # Actor: the normalised returns, less the entropy bonus.
         if dynamics:  # lower the imagined returns directly, through the model (Dreamer)
+            log_prob = imagined.log_probs
             objective = (returns / self.return_scale).mean()
-        else:  # score function with the utility as baseline
+        else:  # the score function with the utility as baseline; rescored with a graph
+            log_prob = self.actor.distribution(features[:-1]).log_prob(
+                imagined.actions.clamp(-_EDGE, _EDGE)
+            )
             advantage = ((target - baseline.detach()) / self.return_scale).detach()
             objective = (log_prob * advantage).mean()
+        entropy = -log_prob.mean()
         actor_loss = objective - self.config.efe.action_entropy * entropy
         metrics["grad_norm/actor"] = self._optimise(
             "actor", actor_loss, list(self.actor.parameters())
@@ -364,6 +408,16 @@ class SelfPriorAgent(nn.Module):
             {f"efe/{name}": float(value.detach().mean()) for name, value in terms.items()}
         )
         return metrics
+
+    def _optimise(self, name: str, loss: Tensor, parameters: list[Tensor]) -> float:
+        if not torch.isfinite(loss):
+            raise NonFiniteLoss(f"the {name} loss is {loss.item()}")
+        optimiser = self.optimisers[name]
+        optimiser.zero_grad(set_to_none=True)
+        loss.backward()
+        norm = nn.utils.clip_grad_norm_(parameters, self.config.training.grad_clip)
+        optimiser.step()
+        return float(norm)
 
     # -- checkpoints ------------------------------------------------------------------------
 

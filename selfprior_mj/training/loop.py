@@ -6,6 +6,15 @@ commit, command), ``episodes/`` (every collected episode, written once), ``check
 and ``eval.jsonl`` (periodic evaluations). ``train(..., resume=True)`` reloads the checkpoint and
 the episodes it had seen and carries on.
 
+Reproducibility: a run's randomness is the training's own streams, all seeded from the run's
+seed and all carried in the checkpoint: numpy's generator (episode plans, babblers' seeds,
+exploration noise, replay sampling, imagination starts), torch's global generator (the networks'
+samples) and each environment's ``RandomState`` (initial poses, sticker places). A resumed run
+restores them and reseeds nothing, so it ends with the uninterrupted run's weights, bit for bit
+(same code, machine and threads). Periodic evaluation runs in a stream of its own, seeded by the
+run's seed and the episodes done, so switching it on or off, or changing its cadence, changes
+nothing in training.
+
 Schedule (§4.2): ``initial_episodes`` babbling episodes, then each episode is driven by the policy
 with probability ``policy_fraction`` (with exploration noise) or babbles, and has a sticker with
 probability ``sticker_fraction``; after each batch of ``envs`` episodes come
@@ -19,11 +28,12 @@ pipeline-validation preset.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import math
-import os
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -37,11 +47,10 @@ from selfprior_mj.config import Config, validate
 from selfprior_mj.efe import PreferredPrior
 from selfprior_mj.provenance import run_record
 from selfprior_mj.training.agent import NonFiniteLoss, SelfPriorAgent
+from selfprior_mj.training.checkpoint import CHECKPOINT, read_checkpoint, write_checkpoint
 from selfprior_mj.training.replay import Episode, Replay
 
-__all__ = ["collect", "extend", "load_checkpoint", "train"]
-
-CHECKPOINT = "checkpoint.pt"
+__all__ = ["CHECKPOINT", "collect", "extend", "load_checkpoint", "train"]
 
 
 @dataclass
@@ -72,8 +81,8 @@ def _babbler(config: Config, env, seed: int):
 
 def make_envs(config: Config, seed: int) -> list:
     """The run's ``training.envs`` environments; env ``i`` has seed ``(1000 seed + i) mod 2**32``
-    (dm_control's ``RandomState`` takes 32-bit seeds, and a resumed run asks for
-    ``seed + 7919 * episodes``)."""
+    (dm_control's ``RandomState`` takes 32-bit seeds). A resumed run makes them with the same
+    seeds and then restores their random states from the checkpoint (:func:`env_states`)."""
     t = config.training
     return [
         tasks.load(t.task, seed=(seed * 1000 + i) % 2**32, episode_length=t.episode_length)
@@ -174,18 +183,67 @@ def collect(
     return episodes, diagnostics
 
 
+def env_states(envs: list) -> list[dict]:
+    """Each environment's ``RandomState`` as plain numbers and a tensor (checkpointable with
+    ``weights_only``)."""
+    states = []
+    for env in envs:
+        kind, keys, pos, has_gauss, cached = env.task.random.get_state()
+        states.append(
+            {
+                "kind": str(kind),
+                "keys": torch.as_tensor(np.asarray(keys, dtype=np.int64)),
+                "pos": int(pos),
+                "has_gauss": int(has_gauss),
+                "cached_gaussian": float(cached),
+            }
+        )
+    return states
+
+
+def set_env_states(envs: list, states: list[dict]) -> None:
+    """Restores what :func:`env_states` saved."""
+    if len(states) != len(envs):
+        raise ValueError(
+            f"the checkpoint has {len(states)} environment states, the run {len(envs)}"
+        )
+    for env, state in zip(envs, states, strict=True):
+        env.task.random.set_state(
+            (
+                state["kind"],
+                state["keys"].numpy().astype(np.uint32),
+                state["pos"],
+                state["has_gauss"],
+                state["cached_gaussian"],
+            )
+        )
+
+
 def _save_checkpoint(
-    run_dir: Path, agent: SelfPriorAgent, progress: dict, rng: np.random.Generator
+    run_dir: Path, agent: SelfPriorAgent, progress: dict, rng: np.random.Generator, envs: list
 ) -> None:
+    """Everything a resumed run needs to continue exactly: the agent (networks, optimisers),
+    the progress and every random stream of the training."""
     state = {
         "agent": agent.full_state(),
-        "progress": progress,
+        "progress": dict(progress),
         "numpy_rng": rng.bit_generator.state,
         "torch_rng": torch.get_rng_state(),
+        "cuda_rng": torch.cuda.get_rng_state_all() if torch.cuda.is_initialized() else [],
+        "env_rng": env_states(envs),
     }
-    partial = run_dir / f".{CHECKPOINT}.partial"
-    torch.save(state, partial)
-    os.replace(partial, run_dir / CHECKPOINT)
+    write_checkpoint(run_dir, state)
+
+
+@contextlib.contextmanager
+def own_stream(seed: int, device: str = "cpu"):
+    """Runs the block in a torch random stream of its own, seeded by ``seed``, and restores the
+    caller's stream afterwards (CPU, and the CUDA device when the run is on one): what the
+    block draws leaves the training's stream untouched."""
+    devices = [torch.device(device).index or 0] if str(device).startswith("cuda") else []
+    with torch.random.fork_rng(devices=devices):
+        torch.manual_seed(seed)
+        yield
 
 
 def extend(run_dir: str | Path, episodes: int) -> Config:
@@ -201,7 +259,7 @@ def extend(run_dir: str | Path, episodes: int) -> Config:
         raise FileNotFoundError(f"no {CHECKPOINT} in {run_dir}: nothing to extend")
     config = Config.from_dict(json.loads((run_dir / "config.json").read_text()))
     # the progress only: no agent is built (load_checkpoint would build and fill one)
-    checkpoint = torch.load(run_dir / CHECKPOINT, map_location="cpu", weights_only=False)
+    checkpoint = read_checkpoint(run_dir)
     trained = checkpoint["progress"]["episodes"]
     if not isinstance(episodes, int) or episodes < trained:
         raise ValueError(
@@ -226,14 +284,15 @@ def extend(run_dir: str | Path, episodes: int) -> Config:
 def load_checkpoint(
     run_dir: str | Path, preferred_prior: PreferredPrior | None = None
 ) -> tuple[Config, SelfPriorAgent, dict]:
-    """The run's config, its agent (networks and optimisers restored) and the checkpoint."""
+    """The run's config, its agent (networks and optimisers restored) and the checkpoint
+    (read with ``weights_only``: see ``training.checkpoint``)."""
     run_dir = Path(run_dir)
     if not (run_dir / CHECKPOINT).is_file():
         raise FileNotFoundError(f"no {CHECKPOINT} in {run_dir}: nothing to resume or load")
     config = Config.from_dict(json.loads((run_dir / "config.json").read_text()))
     env = tasks.load(config.training.task)
     agent = SelfPriorAgent(config, env.observation_spec(), env.action_spec(), preferred_prior)
-    checkpoint = torch.load(run_dir / CHECKPOINT, map_location="cpu", weights_only=False)
+    checkpoint = read_checkpoint(run_dir)
     agent.load_full_state(checkpoint["agent"])
     return config, agent, checkpoint
 
@@ -257,6 +316,7 @@ def train(
     progress: bool = True,
     evaluate_fn=None,
     preferred_prior: PreferredPrior | None = None,
+    threads: int | None = None,
 ) -> Path:
     """Trains (or resumes) a run; returns its directory.
 
@@ -269,6 +329,8 @@ def train(
         evaluate_fn: ``(agent, config, progress) -> dict`` called every ``eval_every`` episodes.
         preferred_prior: A fixed preferred distribution over observations, for runs with
             ``efe.extrinsic > 0``.
+        threads: torch threads, instead of ``training.threads`` (a grid runs one per trial).
+            Bit-for-bit reproducibility holds for the same number of threads.
     """
     from torch.utils.tensorboard import SummaryWriter
 
@@ -280,6 +342,8 @@ def train(
         rng = np.random.default_rng()
         rng.bit_generator.state = checkpoint["numpy_rng"]
         torch.set_rng_state(checkpoint["torch_rng"])
+        if checkpoint.get("cuda_rng"):
+            torch.cuda.set_rng_state_all(checkpoint["cuda_rng"])
     else:
         validate(config)
         if (run_dir / CHECKPOINT).exists():
@@ -287,7 +351,15 @@ def train(
         (run_dir / "episodes").mkdir(parents=True, exist_ok=True)
         (run_dir / "config.json").write_text(json.dumps(config.to_dict(), indent=2) + "\n")
         (run_dir / "run.json").write_text(
-            json.dumps({"seed": seed, **run_record()}, indent=2) + "\n"
+            json.dumps(
+                {
+                    "seed": seed,
+                    "threads": threads or config.training.threads or torch.get_num_threads(),
+                    **run_record(),
+                },
+                indent=2,
+            )
+            + "\n"
         )
         torch.manual_seed(seed)
         rng = np.random.default_rng(seed)
@@ -295,14 +367,24 @@ def train(
         agent = SelfPriorAgent(config, env.observation_spec(), env.action_spec(), preferred_prior)
         done = {"episodes": 0, "updates": 0, "seconds": 0.0}
     t = config.training
-    if t.threads:
-        torch.set_num_threads(t.threads)
+    threads = threads or t.threads
+    if threads:
+        torch.set_num_threads(threads)
     agent = _on_device(agent, t.device)
     replay = Replay(t.replay_episodes)
     files = sorted((run_dir / "episodes").glob("*.npz"))
     for path in files[: done["episodes"]][-t.replay_episodes :]:
         replay.add(Episode.load(path))
-    envs = make_envs(config, seed + 7919 * done["episodes"])
+    envs = make_envs(config, seed)
+    if resume and "env_rng" in checkpoint:
+        set_env_states(envs, checkpoint["env_rng"])
+    elif resume:  # a checkpoint that predates the environments' states in it
+        warnings.warn(
+            f"{run_dir / CHECKPOINT} carries no environment states; the environments are "
+            "reseeded, so the resumed run differs from an uninterrupted one",
+            stacklevel=2,
+        )
+        envs = make_envs(config, seed + 7919 * done["episodes"])
     writer = SummaryWriter(str(run_dir / "tb"))
     bar = tqdm(
         total=t.episodes,
@@ -375,7 +457,8 @@ def train(
             done["seconds"] = time.perf_counter() - start
             writer.add_scalar("time/hours", done["seconds"] / 3600, done["episodes"])
             if t.eval_every and evaluate_fn and done["episodes"] % t.eval_every < len(envs):
-                result = evaluate_fn(agent, config, done)
+                with own_stream(seed * 1_000_003 + done["episodes"], t.device):
+                    result = evaluate_fn(agent, config, done)
                 with open(run_dir / "eval.jsonl", "a") as f:
                     f.write(json.dumps(result) + "\n")
                 for key, value in result.items():
@@ -384,7 +467,7 @@ def train(
                     ):
                         writer.add_scalar(f"eval/{key}", value, done["episodes"])
             if since_checkpoint >= t.checkpoint_every or done["episodes"] >= t.episodes:
-                _save_checkpoint(run_dir, agent, done, rng)
+                _save_checkpoint(run_dir, agent, done, rng, envs)
                 since_checkpoint = 0
     except NonFiniteLoss as err:
         raise NonFiniteLoss(

@@ -97,15 +97,38 @@ class RSSM(nn.Module):
         mean, raw = params.chunk(2, -1)
         return mean, nn.functional.softplus(raw) + self.config.min_std
 
-    def prior(self, state: LatentState, action: Tensor) -> LatentState:
-        """One imagined step: :math:`h_t = f(h_{t-1}, s_{t-1}, a_{t-1})`, :math:`\\hat s_t \\sim p(\\cdot|h_t)`."""
+    def prior(self, state: LatentState, action: Tensor, sample: bool = True) -> LatentState:
+        """One imagined step of Eq. 13 (``\\label{eq:rssm}``): :math:`h_t = f(h_{t-1}, s_{t-1},
+        a_{t-1})`, :math:`\\hat s_t \\sim p(\\cdot|h_t)` (``sample=False``: its mean)."""
         h = self.gru(self.input(torch.cat([state.s, action], -1)), state.h)
         mean, std = self._gaussian(self.prior_net(h))
-        return LatentState(h, mean + std * torch.randn_like(std), mean, std)
+        s = mean + std * torch.randn_like(std) if sample else mean
+        return LatentState(h, s, mean, std)
 
     def posterior(self, h: Tensor, embedding: Tensor) -> tuple[Tensor, Tensor]:
         """Mean and std of :math:`q(s_t | h_t, o_t)`."""
         return self._gaussian(self.posterior_net(torch.cat([h, embedding], -1)))
+
+    def filter_step(
+        self,
+        state: LatentState,
+        prev_action: Tensor,
+        embedding: Tensor,
+        is_first: Tensor,
+        deterministic: bool = False,
+    ) -> tuple[LatentState, LatentState]:
+        """One filtering step of Eq. 13: the prior from the last state and the action that led
+        to :math:`o_t`, then the posterior :math:`q(s_t | h_t, o_t)` from the embedding; the
+        state restarts from zeros where ``is_first``. Returns ``(posterior, prior)``; the
+        posterior's ``s`` is a sample, or its mean with ``deterministic``. The one filter step
+        of training (:meth:`observe`) and acting (``SelfPriorAgent.step``).
+        """
+        keep = (~is_first).float()[:, None]
+        state = LatentState(state.h * keep, state.s * keep, state.mean, state.std)
+        prior = self.prior(state, prev_action * keep)
+        mean, std = self.posterior(prior.h, embedding)
+        sample = mean if deterministic else mean + std * torch.randn_like(std)
+        return LatentState(prior.h, sample, mean, std), prior
 
     def observe(
         self,
@@ -125,11 +148,9 @@ class RSSM(nn.Module):
         state = self.initial(batch, embeddings.device) if start is None else start
         posteriors, priors = [], []
         for t in range(steps):
-            keep = (~is_first[:, t]).float()[:, None]
-            state = LatentState(state.h * keep, state.s * keep, state.mean, state.std)
-            prior = self.prior(state, prev_actions[:, t] * keep)
-            mean, std = self.posterior(prior.h, embeddings[:, t])
-            state = LatentState(prior.h, mean + std * torch.randn_like(std), mean, std)
+            state, prior = self.filter_step(
+                state, prev_actions[:, t], embeddings[:, t], is_first[:, t]
+            )
             posteriors.append(state)
             priors.append(prior)
         return LatentState.stack(posteriors), LatentState.stack(priors)
