@@ -24,7 +24,7 @@ from torch import Tensor, nn
 
 from selfprior_mj.config import EncoderConfig
 
-__all__ = ["Decoder", "Encoder", "normalise_proprioception"]
+__all__ = ["ConvTranspose2d", "Decoder", "Encoder", "normalise_proprioception"]
 
 
 def normalise_proprioception(q: Tensor, low: Tensor, high: Tensor) -> Tensor:
@@ -85,6 +85,40 @@ class Encoder(nn.Module):
         return self.embed_touch(tactile) + self.proprioception(proprioception)
 
 
+class ConvTranspose2d(nn.ConvTranspose2d):
+    r"""``nn.ConvTranspose2d`` (no padding, kernel a multiple of the stride), computed as a
+    sub-pixel convolution: the same parameters, the same function, a faster kernel on CPU.
+
+    With stride :math:`s` and kernel :math:`k = s t`, output row :math:`s m + r` gathers
+    :math:`\sum_{a < t} x_{m-a} w_{r + s a}`, a :math:`t \times t` convolution of the input
+    padded by :math:`t - 1` with :math:`s^2` output channels per channel, interleaved by
+    ``pixel_shuffle``. PyTorch's own CPU kernel for few output channels is several times
+    slower (``benchmarks/train_speed.py`` times the update).
+
+    Example:
+        >>> layer = ConvTranspose2d(4, 1, 4, stride=2)
+        >>> x = torch.randn(3, 4, 38, 14)
+        >>> reference = nn.functional.conv_transpose2d(x, layer.weight, layer.bias, stride=2)
+        >>> bool(torch.allclose(layer(x), reference, atol=1e-5)), tuple(layer(x).shape)
+        (True, (3, 1, 78, 30))
+    """
+
+    def __init__(self, in_channels: int, out_channels: int, kernel_size: int, stride: int):
+        super().__init__(in_channels, out_channels, kernel_size, stride=stride)
+        if kernel_size % stride:
+            raise ValueError(f"kernel {kernel_size} is not a multiple of the stride {stride}")
+
+    def forward(self, x: Tensor) -> Tensor:
+        s = self.stride[0]
+        c_in, c_out, k, _ = self.weight.shape
+        t = k // s
+        # kernel[(o, r, c), i, p, q] = weight[i, o, r + s (t - 1 - p), c + s (t - 1 - q)]
+        w = self.weight.reshape(c_in, c_out, t, s, t, s).flip(2, 4)
+        kernel = w.permute(1, 3, 5, 0, 2, 4).reshape(c_out * s * s, c_in, t, t)
+        y = nn.functional.conv2d(nn.functional.pad(x, (t - 1,) * 4), kernel)
+        return nn.functional.pixel_shuffle(y, s) + self.bias[:, None, None]
+
+
 class Decoder(nn.Module):
     """Embedding -> tactile image (logits-free mean in [0, 1] via sigmoid) and proprioception."""
 
@@ -103,7 +137,7 @@ class Decoder(nn.Module):
         for i, (c_in, c_out, k) in enumerate(
             zip(channels[:-1], channels[1:], kernels, strict=True)
         ):
-            layers.append(nn.ConvTranspose2d(c_in, c_out, k, stride=2))
+            layers.append(ConvTranspose2d(c_in, c_out, k, stride=2))
             if i < len(kernels) - 1:
                 layers.append(nn.ELU())
         self.tactile = nn.Sequential(*layers)
