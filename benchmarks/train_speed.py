@@ -1,15 +1,22 @@
-"""Training and acting speed of the deep agent: updates/s per preset and acting latency.
+"""Training and acting speed of the deep agent: the eager and the optimised update, and acting.
 
-Fills a replay with babbling episodes of each preset's task, then times ``agent.update`` (world
-model, self-prior, imagination, utility and actor) on that preset's batch (``cpu``: B = 16,
-L = 32, 128 imagination starts; ``paper``: B = 50, L = 50, all 2,500 starts, H = 15), and the
-agent's acting step at batch 1 (encode, posterior, actor; without and with scoring the state's
-EFE). Medians of ``--repeats`` after one warm-up.
+For each preset, fills a replay with babbling episodes of its task, then times ``agent.update``
+(world model, self-prior, imagination, utility and actor) on that preset's batch (``cpu``:
+B = 16, L = 32, 128 imagination starts; ``paper``: B = 50, L = 50, all 2,500 starts, H = 15),
+in one run and on the same batches:
 
-    python benchmarks/train_speed.py [--presets cpu paper] [--threads 1] [--device cpu]
-    python benchmarks/train_speed.py --presets cpu --set self_prior.representation=decoded
+- ``eager, 1 thread``: the update as it ran before ``training.compile`` and two threads;
+- ``eager``: ``training.compile=false`` on ``--threads`` threads (the debugging path);
+- ``optimised``: ``training.compile=true`` on ``--threads`` threads (the ``cpu`` preset's path),
+  with the one-off compilation time reported apart;
 
-Issue 4's target: acting <= 1 ms at batch 1.
+and, for ``cpu``, the model-only update of pretraining. Then the agent's acting step at batch
+1 (encode, posterior, actor; without and with scoring the state's EFE). Medians of
+``--repeats`` after warm-up; ratios are of medians measured in this run.
+
+    python benchmarks/train_speed.py                       # cpu and paper, 2 threads
+    python benchmarks/train_speed.py --presets cpu --threads 1
+    python benchmarks/train_speed.py --device cuda --presets paper
 """
 
 from __future__ import annotations
@@ -29,8 +36,14 @@ from selfprior_mj.training.loop import EpisodePlan, collect, make_envs
 from selfprior_mj.training.replay import Replay
 
 
-def _median_seconds(fn, repeats: int) -> float:
-    fn()
+def _sync(device: str) -> None:
+    if device.startswith("cuda"):
+        torch.cuda.synchronize()
+
+
+def _median_seconds(fn, repeats: int, warmup: int = 1) -> float:
+    for _ in range(warmup):
+        fn()
     times = []
     for _ in range(repeats):
         start = time.perf_counter()
@@ -39,12 +52,45 @@ def _median_seconds(fn, repeats: int) -> float:
     return statistics.median(times)
 
 
+def _replay(config) -> Replay:
+    envs = make_envs(config, seed=0)[:2]
+    torch.manual_seed(0)
+    agent = SelfPriorAgent(config, envs[0].observation_spec(), envs[0].action_spec())
+    rng = np.random.default_rng(0)
+    replay = Replay(8)
+    for _ in range(2):
+        plans = [EpisodePlan("random", None if i else 10) for i in range(len(envs))]
+        episodes, _ = collect(agent, envs, plans, config, rng)
+        for episode in episodes:
+            replay.add(episode)
+    return replay
+
+
+def _time_updates(config, replay, device, threads, repeats, behaviour=True) -> tuple[float, float]:
+    """(first call, median of later calls) in seconds, on the batches of a fixed stream."""
+    torch.set_num_threads(threads)
+    env = tasks.load(config.training.task)
+    torch.manual_seed(0)
+    agent = SelfPriorAgent(config, env.observation_spec(), env.action_spec()).to(device)
+    rng = np.random.default_rng(0)
+    t = config.training
+
+    def update() -> None:
+        agent.update(replay.sample(t.batch, t.length, rng), rng, behaviour=behaviour)
+        _sync(device)
+
+    start = time.perf_counter()
+    update()
+    first = time.perf_counter() - start
+    return first, _median_seconds(update, repeats)
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--presets", nargs="+", default=["cpu", "paper"])
-    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--threads", type=int, default=2, help="threads of eager and optimised")
     parser.add_argument("--device", default="cpu")
-    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument(
         "--set",
         action="append",
@@ -53,36 +99,42 @@ def main() -> int:
         help="override a config value of every preset timed (repeatable), as train.py does",
     )
     args = parser.parse_args()
-    torch.set_num_threads(args.threads)
-    print(f"torch {torch.__version__}, {args.threads} thread(s), device {args.device}")
+    print(
+        f"torch {torch.__version__}, device {args.device}, {args.threads} thread(s) for eager "
+        "and optimised; seconds per update, medians"
+    )
     if args.set:
         print("overrides: " + ", ".join(args.set))
+    header = (
+        f"{'preset':<8} {'update':<11} {'eager 1 thr':>11} {'eager':>8} {'optimised':>10} "
+        f"{'ratio':>6} {'vs 1 thr':>8} {'compile':>8}"
+    )
+    print(header)
+    print("-" * len(header))
     for name in args.presets:
-        config = apply_overrides(preset(name), args.set)
-        envs = make_envs(config, seed=0)[:2]
-        env = envs[0]
-        agent = SelfPriorAgent(config, env.observation_spec(), env.action_spec()).to(args.device)
-        rng = np.random.default_rng(0)
-        replay = Replay(8)
-        for _ in range(2):
-            plans = [EpisodePlan("random", None if i else 10) for i in range(len(envs))]
-            episodes, _ = collect(agent.cpu(), envs, plans, config, rng)
-            for episode in episodes:
-                replay.add(episode)
-        agent.to(args.device)
-        t = config.training
-
-        def update(agent=agent, replay=replay, t=t, rng=rng) -> None:
-            agent.update(replay.sample(t.batch, t.length, rng), rng)
-            if args.device.startswith("cuda"):
-                torch.cuda.synchronize()
-
-        seconds = _median_seconds(update, args.repeats if name != "paper" else 2)
-        starts = config.actor_critic.start_states or t.batch * t.length
-        print(
-            f"{name:>6}: update {seconds:6.2f} s = {1 / seconds:6.2f} updates/s  "
-            f"(B={t.batch}, L={t.length}, H={config.actor_critic.horizon}, {starts} starts)"
-        )
+        base = apply_overrides(preset(name), [*args.set, f"training.device={args.device}"])
+        replay = _replay(base)
+        repeats = args.repeats if name != "paper" else max(2, args.repeats // 3)
+        kinds = [("full", True)] + ([("model-only", False)] if name == "cpu" else [])
+        for kind, behaviour in kinds:
+            eager = apply_overrides(base, ["training.compile=false"])
+            optimised = apply_overrides(base, ["training.compile=true"])
+            one = (
+                _time_updates(eager, replay, args.device, 1, repeats, behaviour)[1]
+                if args.device == "cpu"
+                else float("nan")
+            )
+            _, plain = _time_updates(eager, replay, args.device, args.threads, repeats, behaviour)
+            first, fast = _time_updates(
+                optimised, replay, args.device, args.threads, repeats, behaviour
+            )
+            print(
+                f"{name:<8} {kind:<11} {one:11.3f} {plain:8.3f} {fast:10.3f} "
+                f"{plain / fast:5.2f}x {one / fast:7.2f}x {first - fast:7.0f}s",
+                flush=True,
+            )
+    t = preset("cpu").training
+    torch.set_num_threads(1)
     config = preset("cpu")
     env = tasks.load(config.training.task, seed=0)
     model = SelfPriorAgent(config, env.observation_spec(), env.action_spec())
@@ -97,7 +149,11 @@ def main() -> int:
         ms = _median_seconds(act, args.repeats) * 10
         label = "act + EFE of the state" if track else "act"
         target = "  [target <= 1 ms]" if not track else ""
-        print(f"acting at batch 1 ({label}): {ms:.2f} ms{target}")
+        print(f"acting at batch 1, 1 thread ({label}): {ms:.2f} ms{target}")
+    print(
+        f"(a cpu run: {t.pretrain_updates} model-only updates, then "
+        f"{t.updates_per_episode * t.envs} full updates per {t.envs} episodes)"
+    )
     return 0
 
 

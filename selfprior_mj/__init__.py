@@ -5,8 +5,8 @@ Architecture, one subpackage per stage of the paper's model:
 - :mod:`selfprior_mj.body`: MJCF bodies through named accessors, and the tactile skin (§4.2).
 - :mod:`selfprior_mj.tasks`: dm-control tasks around a body (``tasks.load("sticker_reach")``).
 - :mod:`selfprior_mj.encoder`: the observation embedding (tactile CNN + proprioception MLP).
-- :mod:`selfprior_mj.world_model`: the RSSM, trained by variational free energy (Eq. 14).
-- :mod:`selfprior_mj.self_prior`: the neural-spline-flow self-prior (Eq. 15).
+- :mod:`selfprior_mj.world_model`: the RSSM, trained by variational free energy (Eq. 20).
+- :mod:`selfprior_mj.self_prior`: the neural-spline-flow self-prior (Eq. 14).
 - :mod:`selfprior_mj.efe`: expected free energy terms (Eq. 6).
 - :mod:`selfprior_mj.actor_critic`: policy and utility on lambda-returns of EFE (Appendix A.3).
 - :mod:`selfprior_mj.training`: replay, the update, the headless loop, checkpoints.

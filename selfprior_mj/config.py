@@ -64,7 +64,7 @@ class EncoderConfig:
 
 @dataclass(frozen=True)
 class RSSMConfig:
-    """World model (Table 3, "World Model (RSSM)"), trained by Eq. 14."""
+    """World model (Table 3, "World Model (RSSM)"), trained by Eq. 20."""
 
     deterministic: int = 200
     """GRU state size, dim(h_t)."""
@@ -87,7 +87,7 @@ class RSSMConfig:
     kl_balance: float = 0.5
     """How the KL term's gradient is shared (its value is unchanged): the prior gets
     ``2 * kl_balance`` of it, the posterior ``2 * (1 - kl_balance)``. 0.5 is the plain KL of
-    Eq. 14; Dreamer-v2's balancing is 0.8 (the prior learns to predict faster than the
+    Eq. 20; Dreamer-v2's balancing is 0.8 (the prior learns to predict faster than the
     posterior is pulled towards it)."""
     tactile_std: float = 1.0
     """Standard deviation of the Gaussian likelihood of each taxel (intensities in [0, 1]). The
@@ -102,7 +102,7 @@ class RSSMConfig:
 
 @dataclass(frozen=True)
 class SelfPriorConfig:
-    """The self-prior: a zuko neural spline flow (Table 3, "Self-Prior"), trained by Eq. 15."""
+    """The self-prior: a zuko neural spline flow (Table 3, "Self-Prior"), trained by Eq. 14."""
 
     transforms: int = 3
     """Spline transforms."""
@@ -311,7 +311,7 @@ def cpu() -> Config:
       same with or without a sticker under it, is barely familiar. The bias is the same wherever
       the hand is; it never points at the sticker. (Smooth, correlated babbling was tried: it
       pins the hand against the workspace boundary, on the grid only 11% of the time.)
-    - ``rssm.kl_balance = 0.8`` (Dreamer-v2's KL balancing; the KL's value is Eq. 14's, only its
+    - ``rssm.kl_balance = 0.8`` (Dreamer-v2's KL balancing; the KL's value is Eq. 20's, only its
       gradient is shared 1.6 : 0.4 between prior and posterior): with the plain KL the prior
       forgot a sticker within 5-10 imagined steps of keeping still (decoded sticker ~48 -> 6-13
       taxels), so in imagination keeping still looked as familiar as having no sticker; at 0.8

@@ -216,7 +216,7 @@ def test_free_nats_over_steps_or_over_the_batch_by_hand() -> None:
 
 
 def test_likelihood_standard_deviations_scale_each_modality_nll() -> None:
-    """Eq. 14's reconstruction term is a Gaussian NLL: halving a modality's std quadruples it."""
+    """Eq. 20's reconstruction term is a Gaussian NLL: halving a modality's std quadruples it."""
     batch = {
         "tactile": torch.rand(2, 4, 80, 30),
         "proprioception": torch.rand(2, 4, 3) * 2 - 1,

@@ -84,7 +84,7 @@ class ExpectedFreeEnergy:
         return self.world_model.self_prior_input(state, self.modalities, self.representation)
 
     def self_prior_log_prob(self, state: LatentState) -> Tensor:
-        """:math:`\\log \\tilde p(\\hat o)` of ``state`` under the self-prior (Eq. 15's density)."""
+        """:math:`\\log \\tilde p(\\hat o)` of ``state`` under the self-prior (Eq. 14's density)."""
         return self.self_prior.log_prob(self.self_prior_input(state))
 
     def terms(self, state: LatentState) -> dict[str, Tensor]:

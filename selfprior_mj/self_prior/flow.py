@@ -1,4 +1,4 @@
-r"""The self-prior :math:`\tilde p_\xi(o)` (§3.2, Eq. 15): a zuko neural spline flow.
+r"""The self-prior :math:`\tilde p_\xi(o)` (§3.2, Eq. 14): a zuko neural spline flow.
 
 **Representation.** The flow models the world model's *embedded observation*
 :math:`\hat o_t = \mathrm{Linear}([h_t, s_t])` — the likelihood's 64-d embedding of
@@ -90,7 +90,7 @@ class SelfPrior(nn.Module):
         return torch.cat(parts).reshape(shape)
 
     def loss(self, x: Tensor, weights: Tensor) -> tuple[Tensor, Tensor]:
-        """Eq. 15: weighted negative log-likelihood of the (detached) features; also returns the
+        """Eq. 14: weighted negative log-likelihood of the (detached) features; also returns the
         per-row log-densities (detached) for logging."""
         log_prob = self.log_prob(x.detach())
         return -(weights * log_prob).sum() / weights.sum(), log_prob.detach()

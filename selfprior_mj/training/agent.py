@@ -158,7 +158,7 @@ class SelfPriorAgent(nn.Module):
         return self.efe.self_prior_input(state)
 
     def self_prior_log_prob(self, state: LatentState) -> Tensor:
-        """:math:`\\log \\tilde p(\\hat o)` of ``state`` under the self-prior (Eq. 15's density),
+        """:math:`\\log \\tilde p(\\hat o)` of ``state`` under the self-prior (Eq. 14's density),
         on the representation the flow is trained on: the EFE's own self-prior term, negated."""
         return self.efe.self_prior_log_prob(state)
 

@@ -14,6 +14,7 @@ per-step evaluation quantities.
 from __future__ import annotations
 
 import collections
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -62,7 +63,10 @@ class Episode:
             arrays["privileged"] = self.privileged
         path = Path(path)
         partial = path.with_name(f".{path.name}.partial.npz")
-        np.savez_compressed(partial, **arrays)
+        with open(partial, "wb") as f:  # on disk before the rename: a crash leaves no torn file
+            np.savez_compressed(f, **arrays)
+            f.flush()
+            os.fsync(f.fileno())
         partial.replace(path)
 
     @classmethod

@@ -1,4 +1,5 @@
-r"""The RSSM of §3.2 (Eq. 13) and Appendix A.2.2, trained by Eq. 14.
+r"""The RSSM of §3.2 (Eq. 13) and Appendix A.2.2, trained by Eq. 20
+(``\label{eq:continuous_free_energy}``; equation numbers: ``docs/equations.md``).
 
 - Deterministic state: :math:`h_t = f_\phi(h_{t-1}, s_{t-1}, a_{t-1})`: a linear layer (+ ELU)
   encodes :math:`[s_{t-1}, a_{t-1}]`, a GRU cell takes it with :math:`h_{t-1}`.
@@ -12,7 +13,7 @@ r"""The RSSM of §3.2 (Eq. 13) and Appendix A.2.2, trained by Eq. 14.
 Pairing: the action fed with observation :math:`o_t` is :math:`a_{t-1}`, the action that led to
 it (replay stores it that way; zero at an episode's first step, where the state also restarts).
 
-Eq. 14 with free nats and KL scale: :math:`\mathcal F = \beta \max(D_{KL}[q \| p], n_{free}) -
+Eq. 20 with free nats and KL scale: :math:`\mathcal F = \beta \max(D_{KL}[q \| p], n_{free}) -
 \mathbb E_q[\log p(o|h,s)]`, the KL clamped per step or over the batch
 (``RSSMConfig.free_nats_over``; :func:`free_nats`), its gradient optionally balanced between
 prior and posterior (``RSSMConfig.kl_balance``; plain by default).
@@ -172,7 +173,7 @@ def _balanced(posterior: LatentState, prior: LatentState, kl: Tensor, balance: f
 
 
 def free_nats(kl: Tensor, nats: float, over: str) -> Tensor:
-    """The KL term of Eq. 14 under free nats, averaged: ``over="step"`` clamps each step's KL
+    """The KL term of Eq. 20 under free nats, averaged: ``over="step"`` clamps each step's KL
     at ``nats`` before the mean (a step under it has no gradient), ``over="batch"`` clamps the
     mean (every step has a gradient while the mean is above ``nats``).
 
@@ -188,7 +189,7 @@ def free_nats(kl: Tensor, nats: float, over: str) -> Tensor:
 
 
 class WorldModel(nn.Module):
-    """Encoder, RSSM and decoders, with the loss of Eq. 14."""
+    """Encoder, RSSM and decoders, with the loss of Eq. 20."""
 
     def __init__(
         self,
@@ -212,7 +213,7 @@ class WorldModel(nn.Module):
         self, state: LatentState, modalities: str, representation: str = "likelihood"
     ) -> Tensor:
         r"""What the self-prior models for a latent state, the same function on posterior
-        states (training, Eq. 15) and imagined ones (EFE):
+        states (training, Eq. 14) and imagined ones (EFE):
 
         - ``touch+proprioception`` (the paper's multimodal self-prior): with ``representation =
           "likelihood"`` the embedded observation :math:`\hat o_t` itself; with ``"decoded"`` the
@@ -237,7 +238,7 @@ class WorldModel(nn.Module):
         raise ValueError(f"unknown self-prior modalities {modalities!r}")
 
     def loss(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, Tensor], LatentState]:
-        """Eq. 14 on a batch; returns the loss, its named terms and the posterior states."""
+        """Eq. 20 on a batch; returns the loss, its named terms and the posterior states."""
         embeddings = self.encoder(batch["tactile"], batch["proprioception"])
         posterior, prior = self.rssm.observe(embeddings, batch["prev_action"], batch["is_first"])
         tactile, proprioception = self.decode(posterior)
