@@ -92,8 +92,9 @@ class ConvTranspose2d(nn.ConvTranspose2d):
     With stride :math:`s` and kernel :math:`k = s t`, output row :math:`s m + r` gathers
     :math:`\sum_{a < t} x_{m-a} w_{r + s a}`, a :math:`t \times t` convolution of the input
     padded by :math:`t - 1` with :math:`s^2` output channels per channel, interleaved by
-    ``pixel_shuffle``. PyTorch's own CPU kernel for few output channels is several times
-    slower (``benchmarks/train_speed.py`` times the update).
+    ``pixel_shuffle``. PyTorch's own CPU kernel for transposed convolutions with few output
+    channels is slow; this one is an ordinary convolution (``benchmarks/train_speed.py`` times
+    the update).
 
     Example:
         >>> layer = ConvTranspose2d(4, 1, 4, stride=2)
