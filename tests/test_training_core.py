@@ -212,7 +212,7 @@ def test_a_run_killed_at_any_moment_and_resumed_ends_with_the_uninterrupted_weig
     done = read_checkpoint(tmp_path / "killed")["progress"]["episodes"]
     resumed = _train_in_subprocess(tmp_path / "killed", overrides, resume=True)
     assert resumed.wait(timeout=300) == 0, resumed.stderr.read().decode()[-2000:]
-    assert done < 16 or process.returncode == 0
+    assert done < 16  # killed on the way, not after the end
     assert _differing(tmp_path / "whole", tmp_path / "killed") == []
 
 
