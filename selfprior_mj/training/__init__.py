@@ -1,15 +1,18 @@
-"""Training: the agent and its update, replay, and the headless loop with checkpoints."""
+"""Training: the agent and its update, replay, the headless loop, and checkpoints."""
 
 from selfprior_mj.training.agent import NonFiniteLoss, SelfPriorAgent
+from selfprior_mj.training.checkpoint import CheckpointError, read_checkpoint
 from selfprior_mj.training.loop import extend, load_checkpoint, train
 from selfprior_mj.training.replay import Episode, Replay
 
 __all__ = [
+    "CheckpointError",
     "Episode",
     "NonFiniteLoss",
     "Replay",
     "SelfPriorAgent",
     "extend",
     "load_checkpoint",
+    "read_checkpoint",
     "train",
 ]
