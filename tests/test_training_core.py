@@ -254,6 +254,18 @@ def _plant(run: Path, marker: Path) -> None:
     torch.save(checkpoint, run / CHECKPOINT)
 
 
+def _resume_with_train_py(run: Path) -> subprocess.CompletedProcess:
+    """``python train.py --resume RUN``, as a user types it."""
+    return subprocess.run(
+        [sys.executable, "train.py", "--resume", str(run), "--no-video"],
+        cwd=ROOT,
+        capture_output=True,
+        check=False,
+        text=True,
+        timeout=300,
+    )
+
+
 def test_no_path_to_a_checkpoint_unpickles_code(tmp_path) -> None:
     from selfprior_mj.sweep import grid
 
@@ -268,14 +280,7 @@ def test_no_path_to_a_checkpoint_unpickles_code(tmp_path) -> None:
     ):
         with pytest.raises(CheckpointError, match="could run code"):
             load()
-    done = subprocess.run(
-        [sys.executable, "train.py", "--resume", str(run), "--no-video"],
-        cwd=ROOT,
-        capture_output=True,
-        check=False,
-        text=True,
-        timeout=300,
-    )
+    done = _resume_with_train_py(run)
     assert done.returncode == 2 and "could run code" in done.stderr
     assert not marker.exists()
     with pytest.raises(pickle.UnpicklingError):  # what weights_only=True guards against
@@ -294,14 +299,7 @@ def test_a_torn_checkpoint_is_one_line_naming_the_file_and_the_previous_one_is_k
     (run / CHECKPOINT).write_bytes(data[: len(data) // 2])  # a copy cut short
     with pytest.raises(CheckpointError, match="truncated or corrupt.*previous checkpoint"):
         load_agent(run)
-    done = subprocess.run(
-        [sys.executable, "train.py", "--resume", str(run), "--no-video"],
-        cwd=ROOT,
-        capture_output=True,
-        check=False,
-        text=True,
-        timeout=300,
-    )
+    done = _resume_with_train_py(run)
     assert done.returncode == 2
     message = done.stderr.strip()
     assert len(message.splitlines()) == 1 and "Traceback" not in message
