@@ -15,15 +15,44 @@ The paper's babbling "randomly selects its actions"; it does not say how. Two pr
   clipped to the spec), as infants' spontaneous movements are: a movement persists for tens of
   steps, so the hand sweeps across the skin and rests on it instead of jittering in place. It
   looks at nothing, least of all at the sticker.
+
+:func:`training_babbler` builds the babbler a run's config names: the same process drives the
+training's babbling episodes and the evaluation's *training babbler* baseline.
 """
 
 from __future__ import annotations
+
+from typing import TYPE_CHECKING
 
 import dm_env
 import numpy as np
 from dm_env import specs
 
-__all__ = ["SmoothBabbling", "UniformBabbling"]
+if TYPE_CHECKING:
+    from selfprior_mj.config import TrainingConfig
+
+__all__ = ["SmoothBabbling", "UniformBabbling", "training_babbler"]
+
+
+def training_babbler(
+    training: TrainingConfig, action_spec: specs.BoundedArray, seed: int | None
+) -> UniformBabbling | SmoothBabbling:
+    """The babbler of ``training`` (``babbling``, ``babbling_bias``, ``babbling_rests``).
+
+    >>> from selfprior_mj import tasks
+    >>> from selfprior_mj.config import cpu
+    >>> env = tasks.load("sticker_reach", seed=0)
+    >>> type(training_babbler(cpu().training, env.action_spec(), seed=0)).__name__
+    'UniformBabbling'
+    """
+    if training.babbling == "smooth":
+        return SmoothBabbling(action_spec, seed)
+    return UniformBabbling(
+        action_spec,
+        seed,
+        tuple(training.babbling_bias) or None,
+        tuple(training.babbling_rests) or None,
+    )
 
 
 class UniformBabbling:

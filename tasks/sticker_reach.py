@@ -14,6 +14,11 @@ Step timing. The observation after ``t`` steps is "time ``t``" (``t = 0`` from `
 removal when the hand is within reach of an attached sticker at it; the count starts with the
 first time after attachment and the sticker is gone from the observation of the ``n``-th
 consecutive such time (``removal_steps = n``).
+
+A *phantom* caregiver (``phantom=True``, an evaluation control) goes through the same motions
+with no sticker: the place is drawn from the same random stream at the same time and counts for
+reach and removal as a sticker would, but the skin never feels it and renders never show it. A
+policy's rates against a phantom are how often its own resting and wandering "reach".
 """
 
 from __future__ import annotations
@@ -45,6 +50,8 @@ class StickerReach(base.Task):
         workspace_margin: Largest in-plane distance (m) from the hand centre to the sensor
             surface; an action that would take the hand further is discarded (15 mm).
         removal_steps: Consecutive steps within reach that remove the sticker (10).
+        phantom: Attach an invisible, unfelt sticker instead (an evaluation control; see the
+            module docstring).
         random: Seed or ``numpy.random.RandomState``; all of the task's randomness comes from it.
     """
 
@@ -54,6 +61,7 @@ class StickerReach(base.Task):
         episode_length: int = _DEFAULT_EPISODE_LENGTH,
         workspace_margin: float = _WORKSPACE_MARGIN,
         removal_steps: int = _REMOVAL_STEPS,
+        phantom: bool = False,
         random: int | np.random.RandomState | None = None,
     ) -> None:
         if attach_step is not None and (not _is_int(attach_step) or attach_step < 0):
@@ -69,6 +77,7 @@ class StickerReach(base.Task):
         self.episode_length = int(episode_length)
         self.workspace_margin = float(workspace_margin)
         self.removal_steps = int(removal_steps)
+        self.phantom = bool(phantom)
         self._time = 0
         self._sticker_attached = False
         self._steps_in_contact = 0
@@ -136,7 +145,7 @@ class StickerReach(base.Task):
         ``tactile``: the taxel grid in [0, 1]. Both float32."""
         return collections.OrderedDict(
             proprioception=physics.joint_positions().astype(np.float32),
-            tactile=physics.tactile(self._sticker_attached),
+            tactile=physics.tactile(self._sticker_attached and not self.phantom),
         )
 
     def observation_spec(self, physics: InfantPhysics) -> collections.OrderedDict:
@@ -186,7 +195,7 @@ class StickerReach(base.Task):
                 f"its centre must lie in [{radius}, {grid.size[0] - radius:.4f}] x "
                 f"[{radius}, {grid.size[1] - radius:.4f}] m"
             )
-        physics.place_sticker(u, v, visible=True)
+        physics.place_sticker(u, v, visible=not self.phantom)
         self._sticker_attached = True
         self._steps_in_contact = 0
 

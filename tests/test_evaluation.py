@@ -16,6 +16,8 @@ import pytest
 import torch
 from PIL import Image
 
+from selfprior_mj import tasks
+from selfprior_mj.babbling import training_babbler
 from selfprior_mj.cli import main
 from selfprior_mj.config import apply_overrides, preset
 from selfprior_mj.evaluation import load_agent
@@ -23,6 +25,7 @@ from selfprior_mj.evaluation.evaluate import (
     EVAL_SEED_BASE,
     EpisodeTrace,
     agent_policy,
+    babbler_policy,
     evaluate_policy,
     evaluation_env,
     home_spread_mm,
@@ -33,6 +36,7 @@ from selfprior_mj.evaluation.protocol import (
     ProtocolConfig,
     aggregate,
     bootstrap_interval,
+    bootstrap_over_runs,
     episode_metrics,
     evaluate_runs,
     run_protocol,
@@ -97,7 +101,9 @@ def test_a_still_hand_touches_only_a_sticker_that_lands_under_it() -> None:
     comes one step after attachment and removal ten steps after it; elsewhere neither does."""
     seeds = range(30, 36)
     result = run_protocol(
-        {"still": _press_and_stay}, _config(seeds=seeds, random_baseline=False), progress=False
+        {"still": _press_and_stay},
+        _config(seeds=seeds, baselines=False, phantom=False),
+        progress=False,
     )
     assert [e.seed for e in result.episodes] == list(seeds)
     touched = []
@@ -154,6 +160,62 @@ def test_a_greedy_reacher_touches_when_an_independent_replay_says_and_removes_te
     summary = result.summary()
     assert summary["agent"]["removal_rate"]["rate"] == 1.0
     assert summary["random"]["efe_while_attached"]["n"] == 0
+
+
+def test_a_phantom_sticker_goes_where_the_real_one_would_and_is_never_felt() -> None:
+    """The phantom caregiver draws the same place at the same time; the greedy reacher (which
+    reads the true state) reaches and "removes" it on the real one's schedule, and a hand that
+    stays still feels exactly what it feels in an episode without any sticker."""
+    seeds = range(4)
+    config = _config(seeds=seeds, baselines=False)
+    result = run_protocol({"greedy": lambda env, k: _Greedy(env)}, config, progress=False)
+    for real, phantom in zip(result.of("agent"), result.of("phantom"), strict=True):
+        assert real.seed == phantom.seed and phantom.run == "greedy"
+        np.testing.assert_array_equal(real.trace.attached, phantom.trace.attached)
+        for key in ("sticker", "time_to_touch", "time_to_removal", "reached_quickly"):
+            assert real.metrics[key] == phantom.metrics[key], key
+    still = run_protocol({"still": _press_and_stay}, config, progress=False)
+    for episode in still.of("phantom"):
+        env = tasks.load("sticker_reach", seed=EVAL_SEED_BASE + episode.seed, attach_step=None)
+        frames = [env.reset().observation["tactile"]]
+        frames += [env.step([0.0, 0.0, -1.0]).observation["tactile"] for _ in range(LENGTH)]
+        np.testing.assert_array_equal(episode.trace.tactile, np.rint(255 * np.stack(frames)))
+        assert episode.trace.attached[ATTACH] and not np.isnan(episode.trace.distance[ATTACH])
+    for real, phantom in zip(still.of("agent"), still.of("phantom"), strict=True):
+        # The real sticker lights taxels from attachment on; before it, the two are one episode.
+        np.testing.assert_array_equal(real.trace.tactile[:ATTACH], phantom.trace.tactile[:ATTACH])
+        lit = real.trace.tactile[ATTACH:].astype(int) - phantom.trace.tactile[ATTACH:]
+        assert (lit.reshape(len(lit), -1).max(1) == 255).all()
+
+
+def test_the_training_babbler_is_the_runs_own_and_rests_the_hand_on_the_skin() -> None:
+    """The babbler baseline acts as the run's training babbler with the evaluation seed, and
+    the ``cpu`` preset's keeps the hand lower than unbiased random actions do."""
+    training = preset("cpu").training
+    env = evaluation_env("sticker_reach", 0, ATTACH, LENGTH)
+    ours, theirs = (
+        babbler_policy(training)(env, 0),
+        training_babbler(training, env.action_spec(), EVAL_SEED_BASE),
+    )
+    time_step = env.reset()
+    for _ in range(5):
+        np.testing.assert_array_equal(ours(time_step), theirs(time_step))
+    result = run_protocol({}, _config(seeds=range(4)), progress=False)
+    heights = {
+        p: np.median([e.trace.hand[:, 2] for e in result.of(p)]) for p in ("random", "babbler")
+    }
+    assert heights["babbler"] < 0.5 * heights["random"]
+
+
+def test_the_interval_over_runs_widens_when_training_seeds_disagree() -> None:
+    """Two-stage bootstrap: runs that all reach 6 of 8 give about the episodes' interval; half
+    the runs at 8/8 and half at 4/8 (the same pooled 75%) give a wider one."""
+    alike = bootstrap_over_runs([[True] * 6 + [False] * 2] * 8)
+    split = bootstrap_over_runs([[True] * 8] * 4 + [[True] * 4 + [False] * 4] * 4)
+    low, high = wilson_interval(48, 64)
+    assert alike[0] < 0.75 < alike[1] and abs((alike[1] - alike[0]) - (high - low)) < 0.06
+    assert split[0] < 0.75 < split[1] and split[1] - split[0] > alike[1] - alike[0] + 0.03
+    assert bootstrap_over_runs([]) is None
 
 
 def _trace(hand_u_mm: list[float], attach_step: int | None = 1) -> EpisodeTrace:
@@ -265,7 +327,9 @@ def test_episodes_split_by_where_the_hand_was_when_the_sticker_appeared() -> Non
             env.step(np.zeros(3))
         expected.append(bool(env.physics.tactile(sticker_on=False).any()))
     still = lambda env, k: lambda time_step: np.zeros(3)
-    result = run_protocol({"still": still}, _config(seeds=seeds, random_baseline=False), False)
+    result = run_protocol(
+        {"still": still}, _config(seeds=seeds, baselines=False, phantom=False), False
+    )
     assert [e.metrics["start_on_arm"] for e in result.episodes] == expected
     assert 0 < sum(expected) < len(expected), "the seeds should start both on and off the arm"
     by_start = result.summary()["agent"]["by_start"]
@@ -314,6 +378,10 @@ def test_intervals_contain_their_point_estimates() -> None:
     groups = sorted([n for n in (len(unreached) - far, far) if n], reverse=True)
     assert summary.pop("unreached_rest_groups") == groups
     assert 0 < summary.pop("home_spread_mm") <= 0.5  # all at attachment within 1 mm along u
+    # Never touched counts as later than any touch: the median of all 20 episodes.
+    times = sorted(m["time_to_touch"] if m["reached"] else math.inf for m in metrics)
+    expected = (times[9] + times[10]) / 2
+    assert summary.pop("median_time_to_touch") == (expected if math.isfinite(expected) else None)
     stats = dict(summary) | {
         f"{start}/{rate}": stat
         for start, rates in summary.pop("by_start").items()
@@ -360,19 +428,33 @@ def test_runs_pool_into_the_protocols_outputs(trained_run, tmp_path) -> None:
     report = json.loads(paths["json"].read_text())
     assert report["config"]["attach_step"] == 10 and report["config"]["seeds"] == [0, 1]
     assert "Wilson" in report["intervals"] and "bootstrap" in report["intervals"]
-    assert set(report["aggregates"]) == {"agent", "random"}
-    assert set(report["per_run"]) == {"tiny", "tiny2"}
-    assert report["aggregates"]["agent"]["episodes"] == 4 and len(report["episodes"]) == 6
+    assert set(report["aggregates"]) == {"agent", "phantom", "random", "babbler"}
+    assert set(report["per_run"]) == set(report["per_run_phantom"]) == {"tiny", "tiny2"}
+    assert report["aggregates"]["agent"]["episodes"] == 4 and len(report["episodes"]) == 12
+    # Two runs: every rate of the agent carries the interval over runs.
+    assert report["aggregates"]["agent"]["reach_rate"]["over_runs"]["runs"] == 2
+    assert "over_runs" not in report["aggregates"]["random"]["reach_rate"]
     rows = list(csv.DictReader(paths["csv"].open()))
-    assert [r["policy"] for r in rows] == ["agent"] * 4 + ["random"] * 2
-    assert [r["run"] for r in rows] == ["tiny", "tiny", "tiny2", "tiny2", "", ""]
+    policies = ["agent"] * 4 + ["phantom"] * 4 + ["random"] * 2 + ["babbler"] * 2
+    assert [r["policy"] for r in rows] == policies
+    assert [r["run"] for r in rows[:8]] == ["tiny", "tiny", "tiny2", "tiny2"] * 2
     assert rows[0]["efe_before_attach"] != "" and rows[-1]["efe_before_attach"] == ""
     # The copy has the same weights: the same episodes, the same metrics.
     assert rows[0] | {"run": ""} == rows[2] | {"run": ""}
     traces = np.load(paths["traces"])
     assert traces["agent_attached"].shape == (4, 41) and traces["random_hand"].shape == (2, 41, 3)
     assert "agent_efe_total" in traces and "random_efe_total" not in traces
-    for key in ("fig8a", "fig8b", "removal_times"):
+    assert traces["babbler_hand"].shape == (2, 41, 3) and "phantom_efe_total" in traces
+    table = paths["table"].read_text().splitlines()
+    assert [line.split(" | ")[0] for line in table[2:]] == [
+        "| tiny",
+        "| tiny2",
+        "| **all runs**",
+        "| all runs, phantom",
+        "| random",
+        "| babbler",
+    ]
+    for key in ("fig8a", "fig8b", "removal_times", "time_to_touch"):
         with Image.open(paths[key]) as image:
             assert image.format == "PNG" and min(image.size) > 200
 

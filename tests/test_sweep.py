@@ -93,15 +93,24 @@ def test_a_grid_trains_each_seed_and_pools_one_report(grid) -> None:
     assert set(report["per_run"]) == {"debug-seed0", "debug-seed1"}
     assert report["aggregates"]["agent"]["episodes"] == 4
     assert report["aggregates"]["random"]["episodes"] == 2
+    assert report["aggregates"]["babbler"]["episodes"] == 2
+    runs = [(run, seed) for run in ("debug-seed0", "debug-seed1") for seed in "01"]
     assert [(r["policy"], r["run"], r["seed"]) for r in _rows(out)] == [
-        ("agent", "debug-seed0", "0"),
-        ("agent", "debug-seed0", "1"),
-        ("agent", "debug-seed1", "0"),
-        ("agent", "debug-seed1", "1"),
+        *(("agent", run, seed) for run, seed in runs),
+        *(("phantom", run, seed) for run, seed in runs),
         ("random", "", "0"),
         ("random", "", "1"),
+        ("babbler", "", "0"),
+        ("babbler", "", "1"),
     ]
-    for name in ("traces.npz", "fig8a_tactile.png", "fig8b_efe.png", "removal_times.png"):
+    for name in (
+        "traces.npz",
+        "table.md",
+        "fig8a_tactile.png",
+        "fig8b_efe.png",
+        "removal_times.png",
+        "time_to_touch.png",
+    ):
         assert (out / name).is_file(), name
     # The pooled episodes are what `selfprior-mj evaluate` gives for the same runs.
     runs = [out / "runs" / "debug-seed0", out / "runs" / "debug-seed1"]
@@ -109,7 +118,8 @@ def test_a_grid_trains_each_seed_and_pools_one_report(grid) -> None:
     pooled = [
         {k: v for k, v in e.items() if k not in ("policy", "run")} for e in report["episodes"]
     ]
-    assert pooled[:4] == [json.loads(json.dumps(e.metrics)) for e in direct.of("agent")]
+    direct_episodes = direct.of("agent") + direct.of("phantom")
+    assert pooled[:8] == [json.loads(json.dumps(e.metrics)) for e in direct_episodes]
 
 
 def test_the_self_prior_gap_weights_each_frame_type_by_its_frames() -> None:

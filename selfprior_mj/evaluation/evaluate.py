@@ -20,7 +20,8 @@ import numpy as np
 import torch
 
 from selfprior_mj import tasks
-from selfprior_mj.babbling import UniformBabbling
+from selfprior_mj.babbling import UniformBabbling, training_babbler
+from selfprior_mj.config import TrainingConfig
 from selfprior_mj.training.agent import SelfPriorAgent
 from selfprior_mj.world_model import LatentState
 
@@ -29,6 +30,7 @@ __all__ = [
     "Agent",
     "EpisodeTrace",
     "agent_policy",
+    "babbler_policy",
     "evaluate_policy",
     "evaluation_env",
     "home_spread_mm",
@@ -333,11 +335,21 @@ def run_episode(
 
 
 def evaluation_env(
-    task: str = "sticker_reach", k: int = 0, attach_step: int = 100, episode_length: int = 500
+    task: str = "sticker_reach",
+    k: int = 0,
+    attach_step: int = 100,
+    episode_length: int = 500,
+    phantom: bool = False,
 ) -> dm_env.Environment:
-    """The environment of evaluation seed ``k`` (env seed ``EVAL_SEED_BASE + k``)."""
+    """The environment of evaluation seed ``k`` (env seed ``EVAL_SEED_BASE + k``); with
+    ``phantom`` the caregiver attaches an unfelt, invisible sticker at the same time and place
+    (:class:`~selfprior_mj.tasks.StickerReach`)."""
     return tasks.load(
-        task, seed=EVAL_SEED_BASE + k, attach_step=attach_step, episode_length=episode_length
+        task,
+        seed=EVAL_SEED_BASE + k,
+        attach_step=attach_step,
+        episode_length=episode_length,
+        phantom=phantom,
     )
 
 
@@ -407,6 +419,18 @@ def agent_policy(model: SelfPriorAgent, deterministic: bool = True, track_efe: b
 def random_policy(env: dm_env.Environment, k: int) -> Callable[[dm_env.TimeStep], np.ndarray]:
     """``make_policy`` for the random baseline: unbiased uniform babbling."""
     return UniformBabbling(env.action_spec(), seed=EVAL_SEED_BASE + k)
+
+
+def babbler_policy(training: TrainingConfig):
+    """``make_policy`` for the training babbler baseline: the babbling of a run's ``training``
+    config (:func:`~selfprior_mj.babbling.training_babbler`), seeded by the evaluation seed.
+    The ``cpu`` preset's babbler rests the hand on the skin, so it touches a sticker far more
+    often than unbiased random actions: the fair control for an agent trained beside it."""
+
+    def make(env: dm_env.Environment, k: int) -> Callable[[dm_env.TimeStep], np.ndarray]:
+        return training_babbler(training, env.action_spec(), EVAL_SEED_BASE + k)
+
+    return make
 
 
 _LATTICE = (-1.0, -0.5, 0.0, 0.5, 1.0)

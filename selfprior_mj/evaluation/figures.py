@@ -28,10 +28,12 @@ import numpy as np
 if TYPE_CHECKING:
     from selfprior_mj.evaluation.protocol import Episode, ProtocolResult
 
-__all__ = ["plot_efe", "plot_removal_times", "plot_tactile_strip"]
+__all__ = ["plot_efe", "plot_removal_times", "plot_tactile_strip", "plot_time_to_touch"]
 
 _HAND, _STICKER, _SURROUND = "#e6281e", "#286eff", "#6e6e6e"
 _AGENT, _RANDOM = "tab:orange", "tab:grey"
+_COLOURS = {"agent": _AGENT, "phantom": "tab:purple", "babbler": "tab:green", "random": _RANDOM}
+"""One colour per protocol policy (``selfprior_mj.evaluation.protocol.POLICIES``)."""
 
 
 def _save(fig: plt.Figure, path: str | Path) -> Path:
@@ -196,8 +198,9 @@ def plot_efe(
 
 
 def plot_removal_times(result: ProtocolResult, path: str | Path, bins: int = 20) -> Path:
-    """Histograms of the time to first touch and to removal, agent against the random baseline,
-    each bar a fraction of that policy's episodes (the rest never touched / removed)."""
+    """Histograms of the time to first touch and to removal, the agent against its controls
+    (phantom, training babbler, random), each bar a fraction of that policy's episodes (the
+    rest never touched / removed)."""
     window = result.config.reach_window
     edges = np.linspace(0, window, bins + 1)
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.4), sharey=True, constrained_layout=True)
@@ -207,7 +210,7 @@ def plot_removal_times(result: ProtocolResult, path: str | Path, bins: int = 20)
         ("time to first touch", "time to removal"),
         strict=True,
     ):
-        for policy, colour in (("agent", _AGENT), ("random", _RANDOM)):
+        for policy, colour in _COLOURS.items():
             episodes = result.of(policy)
             if not episodes:
                 continue
@@ -217,7 +220,7 @@ def plot_removal_times(result: ProtocolResult, path: str | Path, bins: int = 20)
                 bins=edges,
                 weights=np.full(len(times), 1 / len(episodes)),
                 color=colour,
-                alpha=0.55,
+                alpha=0.45,
                 label=f"{policy}: {len(times)} of {len(episodes)}",
             )
         axis.set_title(title, fontsize=9)
@@ -226,7 +229,40 @@ def plot_removal_times(result: ProtocolResult, path: str | Path, bins: int = 20)
         axis.legend(fontsize=8)
     axes[0].set_ylabel("fraction of episodes")
     fig.suptitle(
-        f"Touch and removal within {window} steps of attachment: agent vs random babbling",
+        f"Touch and removal within {window} steps of attachment: the agent and its controls",
         fontsize=10,
     )
+    return _save(fig, path)
+
+
+def plot_time_to_touch(result: ProtocolResult, path: str | Path) -> Path:
+    """The distribution of the time to first touch: for each policy, the fraction of its
+    episodes that have touched the sticker by each step after attachment (a cumulative curve;
+    where it ends is the reach rate, how fast it rises is how goal-directed the touch is). The
+    dotted line marks the protocol's ``quick_window``."""
+    window = result.config.reach_window
+    steps = np.arange(window + 1)
+    fig, axis = plt.subplots(figsize=(6.4, 3.6), constrained_layout=True)
+    for policy, colour in _COLOURS.items():
+        episodes = result.of(policy)
+        if not episodes:
+            continue
+        times = np.array(
+            [
+                e.metrics["time_to_touch"]
+                for e in episodes
+                if e.metrics["time_to_touch"] is not None
+            ]
+        )
+        touched = (times[None, :] <= steps[:, None]).sum(1) / len(episodes)
+        runs = len({e.run for e in episodes if e.run is not None})
+        label = f"{policy} ({len(episodes)} episodes" + (f", {runs} runs)" if runs else ")")
+        axis.step(steps, touched, where="post", color=colour, lw=1.5, label=label)
+    axis.axvline(result.config.quick_window, color="k", lw=0.8, ls=":")
+    axis.set_xlim(0, window)
+    axis.set_ylim(0, 1)
+    axis.set_xlabel("steps after the sticker went on")
+    axis.set_ylabel("fraction of episodes touched")
+    axis.set_title("Time to first touch, the agent and its controls", fontsize=10)
+    axis.legend(fontsize=8, loc="lower right")
     return _save(fig, path)

@@ -17,6 +17,9 @@ current state; absent for the random policy), the hand position, whether the sti
   10 mm), or ``None``;
 - **time to removal**: the step at which the task removed the sticker (the hand stayed in reach
   for 10 consecutive steps) within the window, or ``None``;
+- **reach within** ``quick_window`` (50) steps of attachment, the measure of goal-directedness
+  that a babbler which rests the hand on the skin does not earn by chance as easily as reach
+  within 400;
 - **how the hand moved about the sticker** (why a sticker stays on): the closest 3-D distance,
   the longest run of consecutive steps in reach, and the share of steps on which the hand turns
   back on its previous step (:meth:`~selfprior_mj.evaluation.evaluate.EpisodeTrace.contact`);
@@ -27,9 +30,19 @@ Aggregates (:func:`aggregate`) pool every run and evaluation seed of a policy. R
 **Wilson score** intervals; means (times, EFE, the fraction of steps over the grid) carry
 **percentile bootstrap** intervals over episodes (10,000 resamples, seeded), at 95% by default.
 The bootstrap resamples episodes, treating runs x seeds as exchangeable: it does not separate
-the variability between training runs from that between seeds (``per_run`` in ``eval.json``
-shows each run alone). The random baseline (unbiased :class:`~selfprior_mj.babbling.
-UniformBabbling`, as ``random_policy``) runs the same seeds once.
+the variability between training runs from that between seeds: with several runs, each rate
+also carries ``over_runs``, a two-stage bootstrap that resamples the runs and then each run's
+episodes (:func:`bootstrap_over_runs`), and ``per_run`` in ``eval.json`` shows each run alone.
+
+Controls, on the same seeds (``ProtocolConfig.baselines``, ``ProtocolConfig.phantom``):
+
+- ``random``: unbiased uniform babbling (:func:`~selfprior_mj.evaluation.evaluate.random_policy`);
+- ``babbler``: the runs' own training babbler
+  (:func:`~selfprior_mj.evaluation.evaluate.babbler_policy`), which may rest the hand on the
+  skin and so touch a sticker often: the fair control for an agent trained beside it;
+- ``phantom``: each agent again, with a caregiver who attaches nothing the agent can feel
+  (:class:`~selfprior_mj.tasks.StickerReach` ``phantom``), scored against where the sticker
+  would have gone: how often the agent's own resting and wandering "reaches".
 
 :func:`write_outputs` writes ``eval.json``, ``episodes.csv``, ``traces.npz`` and the figures of
 :mod:`selfprior_mj.evaluation.figures`: Fig. 8a (tactile frames after attachment), Fig. 8b (EFE
@@ -40,8 +53,8 @@ Example:
     >>> still = lambda env, k: (lambda time_step: [0.0, 0.0, -1.0])  # lowers the hand, stays
     >>> config = ProtocolConfig(seeds=(0, 1), attach_step=5, episode_length=30, reach_window=25)
     >>> result = run_protocol({"still": still}, config, progress=False)
-    >>> [(e.policy, e.seed) for e in result.episodes]
-    [('agent', 0), ('agent', 1), ('random', 0), ('random', 1)]
+    >>> sorted({e.policy for e in result.episodes})
+    ['agent', 'babbler', 'phantom', 'random']
     >>> sorted(result.summary()["agent"])[:5]
     ['by_start', 'closest_mm', 'efe_after_removal', 'efe_before_attach', 'efe_while_attached']
 """
@@ -61,10 +74,12 @@ import dm_env
 import numpy as np
 from tqdm.auto import tqdm
 
+from selfprior_mj.config import TrainingConfig, cpu
 from selfprior_mj.evaluation.evaluate import (
     EVAL_SEED_BASE,
     EpisodeTrace,
     agent_policy,
+    babbler_policy,
     evaluation_env,
     home_spread_mm,
     random_policy,
@@ -78,15 +93,23 @@ __all__ = [
     "ProtocolResult",
     "aggregate",
     "bootstrap_interval",
+    "bootstrap_over_runs",
     "check_run_dir",
     "episode_metrics",
     "evaluate_runs",
     "run_protocol",
+    "table",
     "wilson_interval",
     "write_outputs",
 ]
 
 MakePolicy = Callable[[dm_env.Environment, int], Callable[[dm_env.TimeStep], np.ndarray]]
+
+POLICIES = ("agent", "phantom", "random", "babbler")
+"""The protocol's policies: the agents, and the controls of the module docstring."""
+
+RATES = {"reach_rate": "reached", "removal_rate": "removed", "quick_reach_rate": "reached_quickly"}
+"""Each pooled rate and the episode metric it counts."""
 
 INTERVALS = (
     "rates: Wilson score interval; means (times, EFE, on-grid fraction): percentile bootstrap "
@@ -104,7 +127,10 @@ class ProtocolConfig:
         attach_step: Step at which the caregiver attaches the sticker.
         episode_length: Steps per episode.
         reach_window: Touch and removal count only within this many steps of attachment.
-        random_baseline: Also run the unbiased random policy on the same seeds.
+        quick_window: ``reached_quickly``: touch within this many steps of attachment.
+        baselines: Also run the unbiased random policy and the training babbler on the same
+            seeds.
+        phantom: Also run each agent with a phantom sticker (see the module docstring).
         deterministic: The agent acts with its mean action (no exploration noise).
         record_tactile: Keep every tactile frame (uint8, 2.4 kB a step) for Fig. 8a.
         confidence: Level of the intervals.
@@ -116,7 +142,9 @@ class ProtocolConfig:
     attach_step: int = 100
     episode_length: int = 500
     reach_window: int = 400
-    random_baseline: bool = True
+    quick_window: int = 50
+    baselines: bool = True
+    phantom: bool = True
     deterministic: bool = True
     record_tactile: bool = True
     confidence: float = 0.95
@@ -133,14 +161,17 @@ class ProtocolConfig:
             )
         if self.reach_window < 1:
             raise ValueError(f"reach_window must be at least 1 step, got {self.reach_window}")
+        if self.quick_window < 1:
+            raise ValueError(f"quick_window must be at least 1 step, got {self.quick_window}")
         if not 0 < self.confidence < 1:
             raise ValueError(f"confidence must lie in (0, 1), got {self.confidence}")
 
 
 @dataclass
 class Episode:
-    """One evaluation episode: which policy (``agent`` or ``random``) and run, the step-by-step
-    trace and the metrics of :func:`episode_metrics`."""
+    """One evaluation episode: which policy (``agent``, ``phantom``, ``random`` or ``babbler``)
+    and run (``None`` for the baselines), the step-by-step trace and the metrics of
+    :func:`episode_metrics`."""
 
     policy: str
     run: str | None
@@ -160,11 +191,12 @@ def _mean(values: np.ndarray) -> float | None:
     return float(finite.mean()) if len(finite) else None
 
 
-def episode_metrics(trace: EpisodeTrace, reach_window: int = 400) -> dict:
+def episode_metrics(trace: EpisodeTrace, reach_window: int = 400, quick_window: int = 50) -> dict:
     """The per-episode metrics of the protocol (see the module docstring).
 
     Returns ``seed``, ``attach_step``, ``sticker`` (``(u, v)`` in m where it went on, or
-    ``None``), ``reached``, ``time_to_touch``, ``removed``, ``time_to_removal`` (steps after
+    ``None``), ``reached``, ``time_to_touch``, ``reached_quickly`` (touch within
+    ``quick_window`` steps), ``removed``, ``time_to_removal`` (steps after
     attachment or ``None``), ``on_grid`` (fraction of steps ending with the hand over the grid),
     ``start_on_arm`` (whether the hand touched the arm at the first observation showing the
     sticker, ``None`` without attachment: §4.2's agent reached "even when the right hand was not
@@ -202,6 +234,9 @@ def episode_metrics(trace: EpisodeTrace, reach_window: int = 400) -> dict:
         "sticker": sticker,
         "reached": outcome["reached_at"] is not None,
         "time_to_touch": outcome["reached_at"],
+        "reached_quickly": (
+            outcome["reached_at"] is not None and outcome["reached_at"] <= quick_window
+        ),
         "removed": outcome["removed_at"] is not None,
         "time_to_removal": outcome["removed_at"],
         "on_grid": float(trace.on_grid[1:].mean()) if trace.steps else 0.0,
@@ -250,6 +285,47 @@ def bootstrap_interval(
     return float(low), float(high)
 
 
+def bootstrap_over_runs(
+    groups: Sequence[Sequence[bool]],
+    confidence: float = 0.95,
+    resamples: int = 10_000,
+    seed: int = 0,
+) -> tuple[float, float] | None:
+    """Two-stage percentile bootstrap of a pooled rate over training runs: each resample draws
+    the runs with replacement and then, within each run drawn, its episodes with replacement, so
+    the interval includes the spread between training seeds as well as between episodes
+    (``None`` for no runs).
+
+    >>> low, high = bootstrap_over_runs([[True] * 8, [False] * 8])
+    >>> low, high
+    (0.0, 1.0)
+    >>> [round(x, 2) for x in bootstrap_over_runs([[True] * 7 + [False]] * 4)]
+    [0.75, 0.97]
+    """
+    groups = [np.asarray(g, dtype=float) for g in groups if len(g)]
+    if not groups:
+        return None
+    rng = np.random.default_rng(seed)
+    sizes = np.array([len(g) for g in groups])
+    runs = rng.integers(0, len(groups), (resamples, len(groups)))
+    pooled = np.empty(resamples)
+    for i, drawn in enumerate(runs):
+        hits = sum(groups[r][rng.integers(0, sizes[r], sizes[r])].sum() for r in drawn)
+        pooled[i] = hits / sizes[drawn].sum()
+    low, high = np.quantile(pooled, [(1 - confidence) / 2, (1 + confidence) / 2])
+    return float(low), float(high)
+
+
+def _censored_median(times: list[int | None]) -> float | None:
+    """Median of times where ``None`` (never) counts as later than every time; ``None`` when
+    the median episode never got there."""
+    values = sorted(math.inf if t is None else float(t) for t in times)
+    if not values:
+        return None
+    median = float(np.median(values))
+    return median if math.isfinite(median) else None
+
+
 def _rate(flags: list[bool], confidence: float) -> dict:
     k, n = int(sum(flags)), len(flags)
     return {
@@ -283,7 +359,10 @@ def aggregate(
 
     ``time_to_touch`` and ``time_to_removal`` are over the episodes where it happened;
     ``time_to_removal_censored`` counts the others as ``reach_window`` (a restricted mean, fair
-    between policies that remove stickers at different rates). ``by_start`` gives the reach and
+    between policies that remove stickers at different rates); ``median_time_to_touch`` is the
+    median over all episodes, the never-touched counted as later than any (``None``: the median
+    episode never touched). ``quick_reach_rate``: touch within the protocol's
+    ``quick_window``. ``by_start`` gives the reach and
     removal rates of the episodes whose hand touched the arm when the sticker appeared
     (``on_arm``) and of the others (``off_arm``). Where the hand rests: ``home_spread_mm``, the
     median distance of the hand at attachment from the episodes' median place
@@ -306,6 +385,8 @@ def aggregate(
         "episodes": len(metrics),
         "reach_rate": _rate([m["reached"] for m in metrics], confidence),
         "removal_rate": _rate([m["removed"] for m in metrics], confidence),
+        "quick_reach_rate": _rate([bool(m.get("reached_quickly")) for m in metrics], confidence),
+        "median_time_to_touch": _censored_median([m["time_to_touch"] for m in metrics]),
         "time_to_touch": stat([m["time_to_touch"] for m in metrics]),
         "time_to_removal": stat([m["time_to_removal"] for m in metrics]),
         "time_to_removal_censored": stat(
@@ -350,26 +431,42 @@ class ProtocolResult:
         return [e for e in self.episodes if e.policy == policy and (run is None or e.run == run)]
 
     def summary(self) -> dict:
-        """:func:`aggregate` for each policy (the agent pooled over runs x seeds)."""
+        """:func:`aggregate` for each policy (the agent pooled over runs x seeds). A policy of
+        several runs also gets, for each rate, ``over_runs``: the interval of
+        :func:`bootstrap_over_runs`, and the lowest and highest rate of a single run."""
         c = self.config
-        return {
-            policy: aggregate(
+        summary = {}
+        for policy in dict.fromkeys(e.policy for e in self.episodes):
+            pooled = aggregate(
                 [e.metrics for e in self.of(policy)], c.reach_window, c.confidence, c.bootstrap
             )
-            for policy in dict.fromkeys(e.policy for e in self.episodes)
-        }
+            runs = [r for r in self.runs if self.of(policy, r)]
+            if len(runs) > 1:
+                for rate, flag in RATES.items():
+                    groups = [[bool(e.metrics[flag]) for e in self.of(policy, r)] for r in runs]
+                    interval = bootstrap_over_runs(groups, c.confidence, c.bootstrap)
+                    per_run = [float(np.mean(g)) for g in groups]
+                    pooled[rate]["over_runs"] = {
+                        "ci": list(interval) if interval else None,
+                        "lowest": min(per_run),
+                        "highest": max(per_run),
+                        "runs": len(runs),
+                    }
+            summary[policy] = pooled
+        return summary
 
-    def per_run(self) -> dict:
-        """:func:`aggregate` for each run of the agent on its own."""
+    def per_run(self, policy: str = "agent") -> dict:
+        """:func:`aggregate` for each run of ``policy`` (``agent`` or ``phantom``) on its own."""
         c = self.config
         return {
             run: aggregate(
-                [e.metrics for e in self.of("agent", run)],
+                [e.metrics for e in self.of(policy, run)],
                 c.reach_window,
                 c.confidence,
                 c.bootstrap,
             )
             for run in self.runs
+            if self.of(policy, run)
         }
 
 
@@ -390,37 +487,43 @@ def run_protocol(
     agents: Mapping[str, MakePolicy],
     config: ProtocolConfig | None = None,
     progress: bool = True,
+    babbler: MakePolicy | None = None,
 ) -> ProtocolResult:
-    """Runs the Fig. 8 protocol (§4.2) for each agent and, if configured, the random baseline.
+    """Runs the Fig. 8 protocol (§4.2) for each agent and the configured controls.
 
     Arguments:
         agents: Run name -> ``make_policy(env, k)`` (as for ``evaluate_policy``); each becomes
-            the ``agent`` policy of that run. A policy whose callable keeps
-            ``expected_free_energy`` (an :class:`~selfprior_mj.evaluation.evaluate.Agent` or
-            its ``act``) has its EFE recorded.
+            the ``agent`` policy of that run, and with ``config.phantom`` its ``phantom``
+            policy too. A policy whose callable keeps ``expected_free_energy`` (an
+            :class:`~selfprior_mj.evaluation.evaluate.Agent` or its ``act``) has its EFE
+            recorded.
         config: The protocol's settings (default :class:`ProtocolConfig`; ``config.task``
             ``None`` means ``sticker_reach``).
         progress: Show a tqdm bar over all episodes.
+        babbler: ``make_policy`` of the training babbler baseline (default: the ``cpu``
+            preset's babbling, :func:`~selfprior_mj.evaluation.evaluate.babbler_policy`).
     """
     config = config or ProtocolConfig()
     task = config.task or "sticker_reach"
-    jobs = [("agent", name, make) for name, make in agents.items()]
-    if config.random_baseline:
-        jobs.append(("random", None, random_policy))
+    jobs = [("agent", name, make, False) for name, make in agents.items()]
+    if config.phantom:
+        jobs += [("phantom", name, make, True) for name, make in agents.items()]
+    if config.baselines:
+        jobs.append(("random", None, random_policy, False))
+        jobs.append(("babbler", None, babbler or babbler_policy(cpu().training), False))
     total = len(jobs) * len(config.seeds)
     episodes, geometry = [], {}
     with tqdm(total=total, desc="evaluating", unit="episode", disable=not progress) as bar:
-        for policy, run, make in jobs:
-            bar.set_postfix_str(run or policy)
+        for policy, run, make, phantom in jobs:
+            bar.set_postfix_str(f"{run} ({policy})" if run and phantom else run or policy)
             for k in config.seeds:
-                env = evaluation_env(task, k, config.attach_step, config.episode_length)
+                env = evaluation_env(task, k, config.attach_step, config.episode_length, phantom)
                 geometry = geometry or _geometry(env)
                 trace = run_episode(
                     env, make(env, k), seed=k, record_tactile=config.record_tactile
                 )
-                episodes.append(
-                    Episode(policy, run, trace, episode_metrics(trace, config.reach_window))
-                )
+                metrics = episode_metrics(trace, config.reach_window, config.quick_window)
+                episodes.append(Episode(policy, run, trace, metrics))
                 bar.update()
     return ProtocolResult(config, task, list(agents), episodes, geometry)
 
@@ -466,22 +569,35 @@ def evaluate_runs(
     paths = [check_run_dir(p) for p in run_dirs]
     if not paths:
         raise ValueError("give at least one run directory")
-    agents, tasks_of_runs = {}, {}
+    agents, tasks_of_runs, babblers, trainings = {}, {}, {}, []
     for name, path in zip(_run_names(paths), paths, strict=True):
         run_config, model, _ = load_checkpoint(path)
         tasks_of_runs[name] = run_config.training.task
+        babblers[name] = babbling_of(run_config.training)
+        trainings.append(run_config.training)
         agents[name] = agent_policy(model, config.deterministic, track_efe=True)
     wanted = config.task or next(iter(tasks_of_runs.values()))
     if any(task != wanted for task in tasks_of_runs.values()):
         raise ValueError(
             f"all runs must be evaluated on one task ({wanted}); their tasks: {tasks_of_runs}"
         )
-    result = run_protocol(agents, dataclasses.replace(config, task=wanted), progress)
+    if config.baselines and len(set(babblers.values())) > 1:
+        raise ValueError(
+            f"the runs babbled differently in training ({babblers}), so they have no one "
+            "training babbler to compare with: evaluate them separately, or without baselines"
+        )
+    babbler = babbler_policy(trainings[0])
+    result = run_protocol(agents, dataclasses.replace(config, task=wanted), progress, babbler)
     result.sources = {name: str(path) for name, path in zip(result.runs, paths, strict=True)}
     return result
 
 
 # -- outputs ----------------------------------------------------------------------------------
+
+
+def babbling_of(training: TrainingConfig) -> tuple:
+    """What makes a run's babbler: the process, its bias and its rests."""
+    return (training.babbling, tuple(training.babbling_bias), tuple(training.babbling_rests))
 
 
 def _jsonable(value: object) -> object:
@@ -509,6 +625,7 @@ _CSV_COLUMNS = (
     "sticker_v_mm",
     "reached",
     "time_to_touch",
+    "reached_quickly",
     "removed",
     "time_to_removal",
     "on_grid",
@@ -552,14 +669,69 @@ def _stacked(episodes: list[Episode]) -> dict[str, np.ndarray]:
     return arrays
 
 
+def _pct(rate: dict) -> str:
+    return f"{rate['k']}/{rate['n']} ({100 * rate['rate']:.0f}%)" if rate["n"] else "-"
+
+
+def _touch_time(summary: dict, window: int) -> str:
+    median = summary["median_time_to_touch"]
+    return f"> {window}" if median is None else f"{median:g}"
+
+
+def table(result: ProtocolResult) -> str:
+    """The per-run table in Markdown: for each run, the agent's reach, removal, reach within
+    ``quick_window`` and median time to touch, and its phantom's rates; then the pooled agent
+    (with the interval over runs when there are several), the phantom and the baselines."""
+    c = result.config
+    quick = c.quick_window
+    head = (
+        f"| run | reach | removal | reach ≤ {quick} steps | median time to touch | "
+        f"phantom reach | phantom removal | phantom reach ≤ {quick} |\n"
+        "|---|---:|---:|---:|---:|---:|---:|---:|"
+    )
+    phantom = result.per_run("phantom")
+    rows = []
+    for run, s in result.per_run().items():
+        p = phantom.get(run)
+        rows.append(
+            f"| {run} | {_pct(s['reach_rate'])} | {_pct(s['removal_rate'])} | "
+            f"{_pct(s['quick_reach_rate'])} | {_touch_time(s, c.reach_window)} | "
+            + (
+                f"{_pct(p['reach_rate'])} | {_pct(p['removal_rate'])} | "
+                f"{_pct(p['quick_reach_rate'])} |"
+                if p
+                else "- | - | - |"
+            )
+        )
+    summary = result.summary()
+    for policy in POLICIES:
+        if policy not in summary:
+            continue
+        s = summary[policy]
+        cells = []
+        for rate in ("reach_rate", "removal_rate", "quick_reach_rate"):
+            cell = _pct(s[rate])
+            spread = s[rate].get("over_runs")
+            if spread and spread["ci"]:
+                low, high = spread["ci"]
+                cell += f", {100 * low:.0f}–{100 * high:.0f}% over runs"
+            cells.append(cell)
+        name = {"agent": "**all runs**", "phantom": "all runs, phantom"}.get(policy, policy)
+        rows.append(f"| {name} | {' | '.join(cells)} | {_touch_time(s, c.reach_window)} | | | |")
+    return "\n".join([head, *rows])
+
+
 def write_outputs(result: ProtocolResult, out_dir: str | Path) -> dict[str, Path]:
     """Writes the protocol's outputs into ``out_dir`` (created if needed); returns their paths.
 
     - ``eval.json``: the config, the intervals used, aggregates per policy and per run, and
       every episode's metrics;
     - ``episodes.csv``: one row per episode per policy;
-    - ``traces.npz``: the per-step arrays of every episode (``agent_*`` and ``random_*``);
-    - ``fig8a_tactile.png``, ``fig8b_efe.png``, ``removal_times.png``: see
+    - ``table.md``: the per-run table (:func:`table`);
+    - ``traces.npz``: the per-step arrays of every episode (``agent_*``, ``phantom_*``,
+      ``random_*``, ``babbler_*``);
+    - ``fig8a_tactile.png``, ``fig8b_efe.png``, ``removal_times.png``, ``time_to_touch.png``:
+      see
       :mod:`selfprior_mj.evaluation.figures`.
     """
     from selfprior_mj.evaluation import figures
@@ -570,10 +742,12 @@ def write_outputs(result: ProtocolResult, out_dir: str | Path) -> dict[str, Path
     paths = {
         "json": out / "eval.json",
         "csv": out / "episodes.csv",
+        "table": out / "table.md",
         "traces": out / "traces.npz",
         "fig8a": out / "fig8a_tactile.png",
         "fig8b": out / "fig8b_efe.png",
         "removal_times": out / "removal_times.png",
+        "time_to_touch": out / "time_to_touch.png",
     }
     report = {
         "protocol": "sticker reaching, the paper's continuous experiment (§4.2, Fig. 8)",
@@ -583,6 +757,7 @@ def write_outputs(result: ProtocolResult, out_dir: str | Path) -> dict[str, Path
         "geometry": result.geometry,
         "aggregates": result.summary(),
         "per_run": result.per_run(),
+        "per_run_phantom": result.per_run("phantom"),
         "episodes": [{"policy": e.policy, "run": e.run, **e.metrics} for e in result.episodes],
         "files": {key: path.name for key, path in paths.items()},
     }
@@ -591,11 +766,13 @@ def write_outputs(result: ProtocolResult, out_dir: str | Path) -> dict[str, Path
         writer = csv.DictWriter(stream, fieldnames=_CSV_COLUMNS)
         writer.writeheader()
         writer.writerows(_csv_row(e) for e in result.episodes)
+    paths["table"].write_text(table(result) + "\n")
     arrays = {}
-    for policy in ("agent", "random"):
+    for policy in POLICIES:
         arrays |= {f"{policy}_{k}": v for k, v in _stacked(result.of(policy)).items()}
     np.savez_compressed(paths["traces"], **arrays)
     figures.plot_tactile_strip(result, paths["fig8a"])
     figures.plot_efe(result, paths["fig8b"])
     figures.plot_removal_times(result, paths["removal_times"])
+    figures.plot_time_to_touch(result, paths["time_to_touch"])
     return paths

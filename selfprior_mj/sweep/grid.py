@@ -145,7 +145,8 @@ class GridSpec:
         overrides: ``section.field=value`` overrides (:func:`selfprior_mj.config.apply_overrides`).
         model_seeds: Training seeds, one trial each (the paper: 8).
         protocol: The Fig. 8 protocol; its ``seeds`` are the env seeds every trial is evaluated
-            on (the paper: 8), ``random_baseline`` adds the random policy to the pooled report.
+            on (the paper: 8), ``baselines`` adds the random policy and the training babbler to
+            the pooled report, ``phantom`` each trial's phantom-sticker control.
     """
 
     out: Path
@@ -400,6 +401,7 @@ def _save_evaluation(run_dir: Path, meta: dict, episodes: Sequence) -> None:
             arrays[f"e{i}_touching"] = trace.touching
         records.append(
             {
+                "policy": episode.policy,
                 "seed": trace.seed,
                 "attach_step": trace.attach_step,
                 "reach_distance": trace.reach_distance,
@@ -416,8 +418,8 @@ def _save_evaluation(run_dir: Path, meta: dict, episodes: Sequence) -> None:
 
 
 def load_trial_evaluation(spec: GridSpec, seed: int) -> tuple[str, list, dict]:
-    """A finished trial's evaluation: its run name, its protocol episodes (``agent`` policy,
-    metrics recomputed from the traces) and its ``trial_eval.json``."""
+    """A finished trial's evaluation: its run name, its protocol episodes (``agent`` and
+    ``phantom``, metrics recomputed from the traces) and its ``trial_eval.json``."""
     from selfprior_mj.evaluation.evaluate import EpisodeTrace
     from selfprior_mj.evaluation.protocol import Episode, episode_metrics
 
@@ -439,8 +441,11 @@ def load_trial_evaluation(spec: GridSpec, seed: int) -> tuple[str, list, dict]:
                 tactile=data[f"e{i}_tactile"] if record["tactile"] else None,
                 touching=data.get(f"e{i}_touching"),
             )
-            metrics = episode_metrics(trace, spec.protocol.reach_window)
-            episodes.append(Episode("agent", meta["run"], trace, metrics))
+            metrics = episode_metrics(
+                trace, spec.protocol.reach_window, spec.protocol.quick_window
+            )
+            policy = record.get("policy", "agent")
+            episodes.append(Episode(policy, meta["run"], trace, metrics))
     return meta["run"], episodes, meta
 
 
@@ -479,7 +484,7 @@ def _frame_types(run_dir: Path, config: configs.Config, spec: GridSpec) -> dict 
 
 
 def _counts(episodes: Iterable) -> dict:
-    metrics = [e.metrics for e in episodes]
+    metrics = [e.metrics for e in episodes if e.policy == "agent"]
     return {
         "evaluated": len(metrics),
         "reached": sum(bool(m["reached"]) for m in metrics),
@@ -530,7 +535,7 @@ def run_trial(task: TrialTask) -> TrialResult:
             result.action = "skipped"
             _, episodes, _ = load_trial_evaluation(spec, seed)
         else:
-            protocol = dataclasses.replace(spec.protocol, random_baseline=False)
+            protocol = dataclasses.replace(spec.protocol, baselines=False)
             evaluation = evaluate_runs([run_dir], protocol, progress=False)
             episodes = evaluation.episodes
             meta = {
@@ -882,16 +887,21 @@ def _pool(
     geometry: dict,
     say: Callable[[str], None],
 ) -> ProtocolResult:
-    """The pooled protocol result: every finished trial's episodes plus, if configured, the
-    random baseline run here on the same env seeds."""
-    from selfprior_mj.evaluation.protocol import run_protocol
+    """The pooled protocol result: every finished trial's episodes (its agent and phantom)
+    plus, if configured, the baselines run here on the same env seeds."""
+    from selfprior_mj.evaluation.evaluate import babbler_policy
+    from selfprior_mj.evaluation.protocol import POLICIES, run_protocol
 
     protocol = dataclasses.replace(spec.protocol, task=spec.protocol.task or config.training.task)
-    if protocol.random_baseline:
-        say(f"  random baseline on {len(spec.env_seeds)} env seeds ...")
-        baseline = run_protocol({}, protocol, progress=False)
+    if protocol.baselines:
+        say(f"  random and training-babbler baselines on {len(spec.env_seeds)} env seeds ...")
+        baseline = run_protocol(
+            {}, protocol, progress=False, babbler=babbler_policy(config.training)
+        )
         episodes = episodes + baseline.episodes
         geometry = geometry or baseline.geometry
+    # As evaluate_runs orders them: every run's agent, then every run's phantom, then baselines.
+    episodes = sorted(episodes, key=lambda e: POLICIES.index(e.policy))
     say(
         f"  pooling {len(runs)} run(s) x {len(spec.env_seeds)} env seeds = "
         f"{len(runs) * len(spec.env_seeds)} of {spec.experiments} experiments"

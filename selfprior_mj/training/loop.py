@@ -42,7 +42,7 @@ import torch
 from tqdm.auto import tqdm
 
 from selfprior_mj import tasks
-from selfprior_mj.babbling import SmoothBabbling, UniformBabbling
+from selfprior_mj.babbling import training_babbler
 from selfprior_mj.config import Config, validate
 from selfprior_mj.efe import PreferredPrior
 from selfprior_mj.provenance import run_record
@@ -70,15 +70,6 @@ def _plan(config: Config, episodes_done: int, rng: np.random.Generator) -> Episo
     return EpisodePlan(policy, attach)
 
 
-def _babbler(config: Config, env, seed: int):
-    t = config.training
-    if t.babbling == "smooth":
-        return SmoothBabbling(env.action_spec(), seed)
-    return UniformBabbling(
-        env.action_spec(), seed, t.babbling_bias or None, tuple(t.babbling_rests) or None
-    )
-
-
 def make_envs(config: Config, seed: int) -> list:
     """The run's ``training.envs`` environments; env ``i`` has seed ``(1000 seed + i) mod 2**32``
     (dm_control's ``RandomState`` takes 32-bit seeds). A resumed run makes them with the same
@@ -100,7 +91,10 @@ def collect(
     """Runs one episode in every environment at once; returns episodes and diagnostics."""
     t = config.training
     n = len(envs)
-    babblers = [_babbler(config, env, int(rng.integers(2**63))) for env in envs]
+    babblers = [
+        training_babbler(config.training, env.action_spec(), int(rng.integers(2**63)))
+        for env in envs
+    ]
     for env, plan in zip(envs, plans, strict=True):
         env.task.attach_step = plan.attach_step
     steps = [env.reset() for env in envs]

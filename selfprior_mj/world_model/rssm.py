@@ -211,7 +211,7 @@ class WorldModel(nn.Module):
         return self.decode_embedding(self.rssm.predicted_embedding(state))
 
     def decode_embedding(self, embedded: Tensor) -> tuple[Tensor, Tensor]:
-        """The decoders' means from :math:`\hat o_t`: a Bernoulli likelihood's decoder gives
+        """The decoders' means from :math:`\\hat o_t`: a Bernoulli likelihood's decoder gives
         logits, whose mean is their sigmoid."""
         tactile, proprioception = self.decoder(embedded)
         if self.config.tactile_likelihood == "bernoulli":
@@ -219,7 +219,7 @@ class WorldModel(nn.Module):
         return tactile, proprioception
 
     def tactile_nll(self, decoded: Tensor, target: Tensor) -> Tensor:
-        """:math:`-\log p(o^{touch}_t | h_t, s_t)` summed over the taxels, from the decoder's raw
+        """:math:`-\\log p(o^{touch}_t | h_t, s_t)` summed over the taxels, from the decoder's raw
         output (Gaussian mean or Bernoulli logits); the Gaussian's constant is left out."""
         if self.config.tactile_likelihood == "bernoulli":
             nll = nn.functional.binary_cross_entropy_with_logits(decoded, target, reduction="none")
