@@ -272,6 +272,8 @@ def main(argv: list[str] | None = None) -> int:
     # The protocol of Fig. 8 on the same seeds: EFE per step, figures, CSV (evaluation/).
     protocol = evaluate_runs([run_dir], ProtocolConfig(seeds=tuple(seeds)), progress=False)
     paths = write_outputs(protocol, run_dir / "evaluation")
+    print("the protocol with its controls (training babbler, random, phantom sticker):")
+    print(paths["table"].read_text(), end="")
     print(f"wrote {', '.join(str(p) for p in paths.values())}")
 
     if not args.no_video:
