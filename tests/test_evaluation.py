@@ -497,12 +497,16 @@ def test_sampled_actions_are_seeded_by_the_evaluation_seed(trained_run) -> None:
 def test_the_evaluate_command_runs_and_fails_cleanly(trained_run, tmp_path, capsys) -> None:
     out = tmp_path / "eval"
     argv = ["evaluate", str(trained_run), "--seeds", "1", "--attach-step", "5"]
-    code = main([*argv, "--episode-length", "20", "--out", str(out), "--quiet", "--no-random"])
+    argv += ["--episode-length", "20", "--out", str(out), "--quiet", "--first-seed", "1000"]
+    code = main([*argv, "--no-baselines", "--no-phantom"])
     printed = capsys.readouterr().out
     assert code == 0 and "agent" in printed and "random" not in printed
+    assert "phantom" not in printed and "babbler" not in printed
     assert "closest to the sticker" in printed and "turning back on" in printed
     assert {p.name for p in out.iterdir()} >= {"eval.json", "episodes.csv", "fig8b_efe.png"}
-    assert json.loads((out / "eval.json").read_text())["config"]["reach_window"] == 15
+    report = json.loads((out / "eval.json").read_text())
+    assert report["config"]["reach_window"] == 15 and report["config"]["seeds"] == [1000]
+    assert [e["env_seed"] for e in report["episodes"]] == [EVAL_SEED_BASE + 1000]
     missing = tmp_path / "no-such-run"
     assert main(["evaluate", str(missing), "--out", str(tmp_path / "x")]) == 2
     assert f"run directory {missing} does not exist" in capsys.readouterr().err
