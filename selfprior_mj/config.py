@@ -25,14 +25,11 @@ REPRESENTATIONS = ("likelihood", "decoded")
 """Which embedding of what it sees it models (``SelfPriorConfig.representation``)."""
 FREE_NATS_OVER = ("step", "batch")
 """Where the free nats clamp the KL (``RSSMConfig.free_nats_over``)."""
-TACTILE_LIKELIHOODS = ("gaussian", "bernoulli")
-"""The likelihood of a taxel's intensity (``RSSMConfig.tactile_likelihood``)."""
 
 __all__ = [
     "MODALITIES",
     "PRESETS",
     "REPRESENTATIONS",
-    "TACTILE_LIKELIHOODS",
     "ActorCriticConfig",
     "Config",
     "EFEConfig",
@@ -92,13 +89,6 @@ class RSSMConfig:
     ``2 * kl_balance`` of it, the posterior ``2 * (1 - kl_balance)``. 0.5 is the plain KL of
     Eq. 20; Dreamer-v2's balancing is 0.8 (the prior learns to predict faster than the
     posterior is pulled towards it)."""
-    tactile_likelihood: str = "gaussian"
-    """The likelihood of each taxel's intensity in [0, 1] under :math:`p(o_t | h_t, s_t)` (the
-    paper does not name it): ``"gaussian"``, of standard deviation ``tactile_std`` around the
-    decoder's output; ``"bernoulli"``, the decoder's output read as logits and the intensity as
-    the probability of a pressed taxel (binary cross-entropy, soft targets allowed), whose cost
-    of missing a lit taxel grows without bound as the model's probability of it falls, so a
-    small, rare region such as the sticker is not outweighed by the thousands of dark taxels."""
     tactile_std: float = 1.0
     """Standard deviation of the Gaussian likelihood of each taxel (intensities in [0, 1]). The
     paper does not give it; 1.0 is the unit variance of Dreamer's decoders."""
@@ -524,10 +514,6 @@ def validate(config: Config) -> None:
         (
             config.rssm.free_nats_over in FREE_NATS_OVER,
             f"rssm.free_nats_over must be one of {', '.join(FREE_NATS_OVER)}",
-        ),
-        (
-            config.rssm.tactile_likelihood in TACTILE_LIKELIHOODS,
-            f"rssm.tactile_likelihood must be one of {', '.join(TACTILE_LIKELIHOODS)}",
         ),
         (config.self_prior.episodes in ("all", "random"), "self_prior.episodes: all or random"),
         (

@@ -235,34 +235,6 @@ def test_likelihood_standard_deviations_scale_each_modality_nll() -> None:
         assert nll[0.5][name].item() == pytest.approx(4 * nll[1.0][name].item(), rel=1e-4)
 
 
-def test_the_bernoulli_tactile_likelihood_by_hand_and_what_a_missed_sticker_costs() -> None:
-    """``rssm.tactile_likelihood = bernoulli``: the decoder's output is logits, the NLL is
-    -sum[o log p + (1 - o) log(1 - p)] and the decoded mean is p. Missing a lit 50-taxel
-    patch at p = 0.01 costs 50 log 99 nats more than a dark one, against 25 under the unit
-    Gaussian."""
-    config = apply_overrides(debug(), ["rssm.tactile_likelihood=bernoulli"])
-    wm = _agent(config).world_model
-    target = torch.zeros(1, 80, 30)
-    target[0, :10, :5] = 1.0  # a lit patch of 50 taxels
-    target[0, 40, 10] = 0.5  # a hand hovering at half the touch range
-    logits = torch.full((1, 80, 30), math.log(0.01 / 0.99))
-    p = torch.sigmoid(logits)
-    by_hand = -(target * p.log() + (1 - target) * (1 - p).log()).sum()
-    assert wm.tactile_nll(logits, target).item() == pytest.approx(by_hand.item(), rel=1e-5)
-    missed = wm.tactile_nll(logits, target) - wm.tactile_nll(logits, torch.zeros_like(target))
-    assert missed.item() == pytest.approx(50 * math.log(99) + 0.5 * math.log(99), rel=1e-4)
-    gaussian = _agent(debug()).world_model
-    zeros = torch.zeros(1, 80, 30)
-    assert gaussian.tactile_nll(zeros, target).item() == pytest.approx(25.125)
-    embedded = torch.randn(3, config.encoder.embedding)
-    raw, _ = wm.decoder(embedded)
-    tactile, _ = wm.decode_embedding(embedded)
-    torch.testing.assert_close(tactile, torch.sigmoid(raw))
-    assert 0 < tactile.min() and tactile.max() < 1
-    with pytest.raises(ValueError, match="tactile_likelihood must be one of gaussian, bernoulli"):
-        apply_overrides(debug(), ["rssm.tactile_likelihood=beta"])
-
-
 @pytest.mark.parametrize("balance", [0.5, 0.8])
 def test_kl_balance_keeps_the_value_and_shares_the_gradient(balance) -> None:
     from torch.distributions import kl_divergence

@@ -95,7 +95,7 @@ class ExpectedFreeEnergy:
         if config.self_prior > 0:
             terms["self_prior"] = -self.self_prior_log_prob(state)
         if config.extrinsic > 0:
-            tactile, proprioception = self.world_model.decode_embedding(embedding)
+            tactile, proprioception = self.world_model.decoder(embedding)
             terms["extrinsic"] = -self.preferred_prior.log_prob(tactile, proprioception)
         if config.information_gain > 0:
             mean, std = rssm.posterior(state.h, embedding)

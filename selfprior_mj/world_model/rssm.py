@@ -7,9 +7,8 @@ r"""The RSSM of §3.2 (Eq. 13) and Appendix A.2.2, trained by Eq. 20
   MLPs (one hidden layer of 200, ELU) to a diagonal Gaussian.
 - Likelihood :math:`p_\phi(o_t | h_t, s_t)`: a linear layer maps :math:`[h_t, s_t]` to the
   embedded observation :math:`\hat o_t`, which the decoders turn into tactile and proprioceptive
-  means: for each taxel a Gaussian of standard deviation ``tactile_std`` or a Bernoulli
-  (``tactile_likelihood``), and Gaussians of standard deviation ``proprioception_std`` for the
-  normalised joint positions (see :class:`~selfprior_mj.config.RSSMConfig`).
+  means: Gaussians of standard deviation ``tactile_std`` for each taxel and ``proprioception_std``
+  for the normalised joint positions (see :class:`~selfprior_mj.config.RSSMConfig`).
 
 Pairing: the action fed with observation :math:`o_t` is :math:`a_{t-1}`, the action that led to
 it (replay stores it that way; zero at an episode's first step, where the state also restarts).
@@ -208,23 +207,7 @@ class WorldModel(nn.Module):
 
     def decode(self, state: LatentState) -> tuple[Tensor, Tensor]:
         """Tactile and (normalised) proprioception means of :math:`p(o | h, s)`."""
-        return self.decode_embedding(self.rssm.predicted_embedding(state))
-
-    def decode_embedding(self, embedded: Tensor) -> tuple[Tensor, Tensor]:
-        """The decoders' means from :math:`\\hat o_t`: a Bernoulli likelihood's decoder gives
-        logits, whose mean is their sigmoid."""
-        tactile, proprioception = self.decoder(embedded)
-        if self.config.tactile_likelihood == "bernoulli":
-            tactile = torch.sigmoid(tactile)
-        return tactile, proprioception
-
-    def tactile_nll(self, decoded: Tensor, target: Tensor) -> Tensor:
-        """:math:`-\\log p(o^{touch}_t | h_t, s_t)` summed over the taxels, from the decoder's raw
-        output (Gaussian mean or Bernoulli logits); the Gaussian's constant is left out."""
-        if self.config.tactile_likelihood == "bernoulli":
-            nll = nn.functional.binary_cross_entropy_with_logits(decoded, target, reduction="none")
-            return nll.sum((-2, -1))
-        return 0.5 * ((decoded - target) / self.config.tactile_std).square().sum((-2, -1))
+        return self.decoder(self.rssm.predicted_embedding(state))
 
     def self_prior_input(
         self, state: LatentState, modalities: str, representation: str = "likelihood"
@@ -245,7 +228,7 @@ class WorldModel(nn.Module):
             return embedded
         if representation not in ("likelihood", "decoded"):
             raise ValueError(f"unknown self-prior representation {representation!r}")
-        tactile, proprioception = self.decode_embedding(embedded)
+        tactile, proprioception = self.decoder(embedded)
         if modalities == "touch+proprioception":
             return self.encoder(tactile, proprioception)
         if modalities == "touch":
@@ -258,8 +241,9 @@ class WorldModel(nn.Module):
         """Eq. 20 on a batch; returns the loss, its named terms and the posterior states."""
         embeddings = self.encoder(batch["tactile"], batch["proprioception"])
         posterior, prior = self.rssm.observe(embeddings, batch["prev_action"], batch["is_first"])
-        tactile, proprioception = self.decoder(self.rssm.predicted_embedding(posterior))
-        tactile_nll = self.tactile_nll(tactile, batch["tactile"])
+        tactile, proprioception = self.decode(posterior)
+        tau = self.config.tactile_std
+        tactile_nll = 0.5 * ((tactile - batch["tactile"]) / tau).square().sum((-2, -1))
         sigma = self.config.proprioception_std
         proprio_nll = 0.5 * ((proprioception - batch["proprioception"]) / sigma).square().sum(-1)
         kl = kl_divergence(posterior.distribution, prior.distribution).sum(-1)
