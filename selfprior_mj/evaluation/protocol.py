@@ -383,9 +383,10 @@ def aggregate(
 
     return {
         "episodes": len(metrics),
-        "reach_rate": _rate([m["reached"] for m in metrics], confidence),
-        "removal_rate": _rate([m["removed"] for m in metrics], confidence),
-        "quick_reach_rate": _rate([bool(m.get("reached_quickly")) for m in metrics], confidence),
+        **{
+            rate: _rate([bool(m.get(flag)) for m in metrics], confidence)
+            for rate, flag in RATES.items()
+        },
         "median_time_to_touch": _censored_median([m["time_to_touch"] for m in metrics]),
         "time_to_touch": stat([m["time_to_touch"] for m in metrics]),
         "time_to_removal": stat([m["time_to_removal"] for m in metrics]),
