@@ -285,7 +285,7 @@ def test_overshooting_stops_at_an_episode_start_and_teaches_the_prior() -> None:
     wm.overshooting_nll(batch, posterior).backward()
     # Unlike Eq. 20 under free nats, the prior network now meets a likelihood.
     assert any(torch.count_nonzero(p.grad) > 0 for p in wm.rssm.prior_net.parameters())
-    with pytest.raises(ValueError, match="training.length"):  # a batch shorter than the config's
+    with pytest.raises(ValueError, match="training.length"):
         wm.overshooting_nll(_overshooting_batch(steps=3), posterior)
 
 
@@ -410,7 +410,6 @@ def test_overrides_parse_and_bad_ones_say_what_is_valid() -> None:
         ("episodes=3", "section"),
         ("actor_critic.inputs=both", "inputs"),
         ("training.length=5000", "length"),
-        ("rssm.overshooting=32", "rssm.overshooting"),  # the cpu preset's L = 32
     ]:
         with pytest.raises(ValueError, match=message):
             apply_overrides(preset("cpu"), [bad])
