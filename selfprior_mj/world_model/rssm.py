@@ -269,20 +269,18 @@ class WorldModel(nn.Module):
         rows = torch.randint(0, batch_size, (n,), device=device)
         t0 = torch.randint(0, steps - depth, (n,), device=device)
         state = posterior.index((rows, t0))
-        imagined, times = [], []
+        valid = torch.ones(n, device=device)
+        total, count = torch.zeros((), device=device), torch.zeros((), device=device)
         for d in range(1, depth + 1):
-            state = self.rssm.prior(state, batch["prev_action"][rows, t0 + d])
-            imagined.append(state)
-            times.append(t0 + d)
-        t = torch.stack(times)  # (D, n); the D imagined states decoded at once
-        tactile_nll, proprio_nll = self.nll(
-            LatentState.stack(imagined, dim=0),
-            batch["tactile"][rows, t],
-            batch["proprioception"][rows, t],
-        )
-        # steps at or past the next episode start belong to another episode
-        valid = (~batch["is_first"][rows, t]).float().cumprod(0)
-        return ((tactile_nll + proprio_nll) * valid).sum() / valid.sum().clamp(min=1.0)
+            t = t0 + d
+            valid = valid * (~batch["is_first"][rows, t]).float()
+            state = self.rssm.prior(state, batch["prev_action"][rows, t])
+            tactile_nll, proprio_nll = self.nll(
+                state, batch["tactile"][rows, t], batch["proprioception"][rows, t]
+            )
+            total = total + ((tactile_nll + proprio_nll) * valid).sum()
+            count = count + valid.sum()
+        return total / count.clamp(min=1.0)
 
     def loss(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, Tensor], LatentState]:
         """Eq. 20 on a batch (and observation overshooting, when ``RSSMConfig.overshooting``);
