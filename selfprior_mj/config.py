@@ -96,17 +96,6 @@ class RSSMConfig:
     """Standard deviation of the Gaussian likelihood of proprioception, in normalised units
     ([-1, 1] over each joint's range; one action step is ~0.045 of them). The paper does not give
     it; 1.0 is the unit variance of Dreamer's decoders."""
-    overshooting: int = 0
-    """D, the distance of observation overshooting (PlaNet's multi-step prediction; not in the
-    paper, 0 turns it off): from filtered states the prior is rolled D steps open-loop under the
-    recorded actions and each imagined state decodes the observation it reached, with Eq. 20's
-    likelihood. Eq. 20 teaches the prior one step only, the posterior re-supplying what the
-    skin shows at every step; imagination (Eq. 21) has no posterior, so what the deterministic
-    state does not carry, a sticker among them, fades as the imagined hand moves."""
-    overshooting_starts: int = 32
-    """Filtered states of the batch the overshooting rollouts start from (drawn at random)."""
-    overshooting_scale: float = 1.0
-    """Weight of the overshooting likelihood beside Eq. 20's."""
     lr: float = 1e-3
     """AdamW learning rate."""
 

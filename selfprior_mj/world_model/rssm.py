@@ -68,7 +68,7 @@ class LatentState:
             )
         )
 
-    def index(self, idx: Tensor | tuple[Tensor, ...]) -> LatentState:
+    def index(self, idx: Tensor) -> LatentState:
         return LatentState(self.h[idx], self.s[idx], self.mean[idx], self.std[idx])
 
 
@@ -237,57 +237,15 @@ class WorldModel(nn.Module):
             return self.encoder.proprioception(proprioception)
         raise ValueError(f"unknown self-prior modalities {modalities!r}")
 
-    def nll(
-        self, state: LatentState, tactile: Tensor, proprioception: Tensor
-    ) -> tuple[Tensor, Tensor]:
-        """Eq. 20's reconstruction term, :math:`-\\log p(o | h, s)` up to a constant, per state:
-        the tactile and the proprioceptive part (Gaussians of ``tactile_std`` and
-        ``proprioception_std`` around the decoded means)."""
-        tactile_mean, proprioception_mean = self.decode(state)
-        tau, sigma = self.config.tactile_std, self.config.proprioception_std
-        tactile_nll = 0.5 * ((tactile_mean - tactile) / tau).square().sum((-2, -1))
-        proprio_nll = 0.5 * ((proprioception_mean - proprioception) / sigma).square().sum(-1)
-        return tactile_nll, proprio_nll
-
-    def overshooting_nll(self, batch: dict[str, Tensor], posterior: LatentState) -> Tensor:
-        """Observation overshooting (``RSSMConfig.overshooting``): from ``overshooting_starts``
-        filtered states :math:`s_{t_0}` drawn from the batch, the prior (Eq. 13) rolled
-        :math:`D` steps under the recorded actions :math:`a_{t_0} .. a_{t_0+D-1}`, each imagined
-        state scored by the likelihood of the observation the real episode reached,
-        :math:`-\\log p(o_{t_0+d} | \\hat h_{t_0+d}, \\hat s_{t_0+d})`; the mean over the starts
-        and the D steps, steps past an episode's end left out. The start's gradient is kept,
-        so the filter learns to keep in :math:`h` what the prior needs later."""
-        depth = self.config.overshooting
-        batch_size, steps = batch["is_first"].shape
-        if depth >= steps:
-            raise ValueError(
-                f"rssm.overshooting = {depth} needs sequences longer than it (training.length = "
-                f"{steps})"
-            )
-        device = batch["is_first"].device
-        n = self.config.overshooting_starts
-        rows = torch.randint(0, batch_size, (n,), device=device)
-        t0 = torch.randint(0, steps - depth, (n,), device=device)
-        state = posterior.index((rows, t0))
-        valid = torch.ones(n, device=device)
-        total, count = torch.zeros((), device=device), torch.zeros((), device=device)
-        for d in range(1, depth + 1):
-            t = t0 + d
-            valid = valid * (~batch["is_first"][rows, t]).float()
-            state = self.rssm.prior(state, batch["prev_action"][rows, t])
-            tactile_nll, proprio_nll = self.nll(
-                state, batch["tactile"][rows, t], batch["proprioception"][rows, t]
-            )
-            total = total + ((tactile_nll + proprio_nll) * valid).sum()
-            count = count + valid.sum()
-        return total / count.clamp(min=1.0)
-
     def loss(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, Tensor], LatentState]:
-        """Eq. 20 on a batch (and observation overshooting, when ``RSSMConfig.overshooting``);
-        returns the loss, its named terms and the posterior states."""
+        """Eq. 20 on a batch; returns the loss, its named terms and the posterior states."""
         embeddings = self.encoder(batch["tactile"], batch["proprioception"])
         posterior, prior = self.rssm.observe(embeddings, batch["prev_action"], batch["is_first"])
-        tactile_nll, proprio_nll = self.nll(posterior, batch["tactile"], batch["proprioception"])
+        tactile, proprioception = self.decode(posterior)
+        tau = self.config.tactile_std
+        tactile_nll = 0.5 * ((tactile - batch["tactile"]) / tau).square().sum((-2, -1))
+        sigma = self.config.proprioception_std
+        proprio_nll = 0.5 * ((proprioception - batch["proprioception"]) / sigma).square().sum(-1)
         kl = kl_divergence(posterior.distribution, prior.distribution).sum(-1)
         kl_loss = self.config.kl_scale * free_nats(
             _balanced(posterior, prior, kl, self.config.kl_balance),
@@ -300,8 +258,4 @@ class WorldModel(nn.Module):
             "proprioception_nll": proprio_nll.mean(),
             "kl": kl.mean(),
         }
-        if self.config.overshooting:
-            overshooting = self.overshooting_nll(batch, posterior)
-            loss = loss + self.config.overshooting_scale * overshooting
-            terms["overshooting_nll"] = overshooting
         return loss, terms, posterior
