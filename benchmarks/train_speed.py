@@ -30,7 +30,7 @@ import torch
 
 from selfprior_mj import tasks
 from selfprior_mj.config import apply_overrides, preset
-from selfprior_mj.evaluation.evaluate import Agent
+from selfprior_mj.policy import Agent
 from selfprior_mj.training.agent import SelfPriorAgent
 from selfprior_mj.training.loop import EpisodePlan, collect, make_envs
 from selfprior_mj.training.replay import Replay

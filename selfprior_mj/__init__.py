@@ -10,7 +10,11 @@ Architecture, one subpackage per stage of the paper's model:
 - :mod:`selfprior_mj.efe`: expected free energy terms (Eq. 6).
 - :mod:`selfprior_mj.actor_critic`: policy and utility on lambda-returns of EFE (Appendix A.3).
 - :mod:`selfprior_mj.training`: replay, the update, the headless loop, checkpoints.
-- :mod:`selfprior_mj.evaluation`: trained agents as policies; reaching metrics.
+- :mod:`selfprior_mj.policy`: a trained agent as a policy of the task, and the controls.
+- :mod:`selfprior_mj.evaluation`: the reaching protocol of Fig. 8, its intervals and figures.
+- :mod:`selfprior_mj.probes`: research probes (diagnostics, planning, the offline actor).
+- :mod:`selfprior_mj.sweep`: seed grids (Fig. 8b), locally or on Ray.
+- :mod:`selfprior_mj.cli`: the ``selfprior-mj`` command (``train``, ``evaluate``, ``grid``, ...).
 - :mod:`selfprior_mj.discrete`: the discrete experiment (§3.1, §4.1).
 - :mod:`selfprior_mj.render`: offscreen rendering and videos with the tactile panel (Fig. 8a).
 
@@ -31,7 +35,7 @@ __all__ = ["__version__", "load_agent"]
 def __getattr__(name: str) -> object:
     # Imported on first use: torch takes a second to import, and most users of the task need none.
     if name == "load_agent":
-        from selfprior_mj.evaluation import load_agent
+        from selfprior_mj.policy import load_agent
 
         return load_agent
     raise AttributeError(f"module 'selfprior_mj' has no attribute {name!r}")

@@ -15,7 +15,7 @@ from selfprior_mj import tasks
 from selfprior_mj.actor_critic import lambda_returns
 from selfprior_mj.config import Config, SelfPriorConfig, apply_overrides, debug, paper, preset
 from selfprior_mj.encoder import Decoder, Encoder
-from selfprior_mj.evaluation import load_agent
+from selfprior_mj.policy import load_agent
 from selfprior_mj.self_prior import SelfPrior
 from selfprior_mj.training import Episode, Replay, SelfPriorAgent, extend, train
 from selfprior_mj.training.loop import EpisodePlan, collect, make_envs

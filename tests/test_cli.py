@@ -1,4 +1,5 @@
-"""The command line: `selfprior-mj doctor`, `selfprior-mj video` and the main job `train.py`."""
+"""The command line: `selfprior-mj doctor`, `video`, `actor-offline` and the main job
+`selfprior-mj train` (`train.py`)."""
 
 from __future__ import annotations
 
@@ -46,6 +47,9 @@ def test_main_job_renders_a_babbling_episode_with_a_sticker(tmp_path) -> None:
 
 
 def test_train_py_runs_the_debug_preset_then_resumes(tmp_path) -> None:
+    """``python train.py`` is ``selfprior-mj train``: it trains, writes one evaluation record
+    (the protocol with the sampled agent and every control) and, with ``--probes``, the research
+    probes beside each periodic evaluation and once at the end."""
     run = tmp_path / "run"
     done = _run(
         "train.py",
@@ -56,29 +60,24 @@ def test_train_py_runs_the_debug_preset_then_resumes(tmp_path) -> None:
         "--eval-seeds",
         "1",
         "--no-video",
+        "--probes",
         "--set",
         "training.episodes=4",
         "--set",
         "training.eval_every=4",
     )
     assert done.returncode == 0, done.stderr
-    assert "trained 4 episodes" in done.stdout and (run / "eval.json").is_file()
-    assert "turning back" in done.stdout and "imagined steps of keeping still" in done.stdout
+    assert "trained 4 episodes" in done.stdout and "imagined steps of keeping still" in done.stdout
     (periodic,) = [json.loads(line) for line in (run / "eval.jsonl").read_text().splitlines()]
     assert periodic["episodes_done"] == 4 and "reversals" in periodic
     assert "world_model/sticker_in_imagination/moved" in periodic
-    report = json.loads((run / "eval.json").read_text())
-    assert set(report) >= {
-        "trained",
-        "trained_sampled",
-        "untrained",
-        "random",
-        "training_hours",
-        "updates",
-    }
-    assert "self_prior/sticker/hidden" in report["self_prior_by_frame_type"]
-    assert len(report["self_prior_by_distance"]["log_prob"]) == 8
-    assert set(report["sticker_in_imagination"]) >= {"posterior", "still", "moved"}
+    assert not (run / "eval.json").exists()  # one record: evaluation/eval.json
+    report = json.loads((run / "evaluation" / "eval.json").read_text())
+    assert set(report["aggregates"]) == {"agent", "sampled", "phantom", "random", "babbler"}
+    probes = json.loads((run / "probes.json").read_text())
+    assert "self_prior/sticker/hidden" in probes["self_prior_by_frame_type"]
+    assert len(probes["self_prior_by_distance"]["log_prob"]) == 8
+    assert set(probes["sticker_in_imagination"]) >= {"posterior", "still", "moved"}
     assert (run / "evaluation" / "fig8b_efe.png").is_file()
     done = _run("train.py", "--resume", str(run), "--eval-seeds", "1", "--no-video")
     assert done.returncode == 0, done.stderr  # already complete: evaluates and stops
@@ -110,8 +109,8 @@ def test_actor_offline_trains_only_the_actor_and_utility(tmp_path, capsys) -> No
 
     from selfprior_mj.cli import main
     from selfprior_mj.config import debug
+    from selfprior_mj.probes.offline import train_actor_offline
     from selfprior_mj.training import load_checkpoint, train
-    from selfprior_mj.training.offline import train_actor_offline
 
     run = tmp_path / "run"
     train(debug(), run, seed=0, progress=False)

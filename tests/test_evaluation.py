@@ -20,16 +20,11 @@ from selfprior_mj import tasks
 from selfprior_mj.babbling import training_babbler
 from selfprior_mj.cli import main
 from selfprior_mj.config import apply_overrides, preset
-from selfprior_mj.evaluation import load_agent
-from selfprior_mj.evaluation.evaluate import (
+from selfprior_mj.evaluation.episode import (
     EVAL_SEED_BASE,
     EpisodeTrace,
-    agent_policy,
-    babbler_policy,
-    evaluate_policy,
     evaluation_env,
     home_spread_mm,
-    random_policy,
     rest_groups,
 )
 from selfprior_mj.evaluation.protocol import (
@@ -39,10 +34,13 @@ from selfprior_mj.evaluation.protocol import (
     bootstrap_over_runs,
     episode_metrics,
     evaluate_runs,
+    headline,
     run_protocol,
+    score,
     wilson_interval,
-    write_outputs,
 )
+from selfprior_mj.evaluation.report import write_outputs
+from selfprior_mj.policy import agent_policy, babbler_policy, load_agent, random_policy
 from selfprior_mj.render.frames import FrameRenderer, TracePanel
 from selfprior_mj.render.video import record_episode
 from selfprior_mj.training.loop import train
@@ -281,36 +279,19 @@ def test_places_and_rest_groups_find_where_a_hand_comes_to_rest() -> None:
     assert math.isnan(home_spread_mm([]))
 
 
-def test_episode_metrics_agree_with_evaluate_policy() -> None:
-    """train.py's evaluate_policy and the protocol share one episode loop and one definition."""
-    seeds = range(3)
-    legacy = evaluate_policy(random_policy, "sticker_reach", seeds, 10, 40, 30)
-    assert set(legacy) == {
-        "reach_rate",
-        "removal_rate",
-        "on_grid",
-        "reversals",
-        "home_spread_mm",
-        "unreached_rest_groups",
-        "episodes",
-    }
-    result = run_protocol(
-        {},
-        ProtocolConfig(seeds=seeds, attach_step=10, episode_length=40, reach_window=30),
-        progress=False,
+def test_scoring_one_policy_is_the_protocols_aggregate_of_it() -> None:
+    """The periodic evaluation scores a policy with the protocol's own metrics: ``score`` of
+    the random policy equals the protocol's aggregate of its ``random`` control on the same
+    seeds, and ``headline`` keeps its scalars."""
+    config = ProtocolConfig(seeds=range(3), attach_step=10, episode_length=40, reach_window=30)
+    alone = score(random_policy, config)
+    result = run_protocol({}, config, progress=False)
+    assert alone == result.summary()["random"]
+    line = headline(alone)
+    assert line["reach_rate"] == alone["reach_rate"]["rate"]
+    assert line["on_grid"] == pytest.approx(
+        np.mean([e.metrics["on_grid"] for e in result.of("random")])
     )
-    for record, episode in zip(legacy["episodes"], result.of("random"), strict=True):
-        assert record["reached_at"] == episode.metrics["time_to_touch"]
-        assert record["removed_at"] == episode.metrics["time_to_removal"]
-        assert record["on_grid"] == pytest.approx(episode.metrics["on_grid"])
-        for key in (
-            "closest_mm",
-            "longest_in_reach",
-            "reversals",
-            "hand_at_attach_mm",
-            "hand_at_end_mm",
-        ):
-            assert record[key] == episode.metrics[key]
     assert episode_metrics(result.episodes[0].trace, 30) == result.episodes[0].metrics
 
 
@@ -468,7 +449,8 @@ def test_sampled_actions_are_seeded_by_the_evaluation_seed(trained_run) -> None:
     seeds = range(2)
     torch.manual_seed(123)
     before = torch.rand(1)
-    first = evaluate_policy(sampled, "sticker_reach", seeds, attach_step=5, episode_length=30)
+    config = ProtocolConfig(seeds=seeds, attach_step=5, episode_length=30, reach_window=20)
+    first = score(sampled, config)
     torch.manual_seed(123)
     assert torch.equal(torch.rand(1), before)  # the global stream did not move
 
@@ -486,12 +468,7 @@ def test_sampled_actions_are_seeded_by_the_evaluation_seed(trained_run) -> None:
     again, other = hands(sampled), hands(sampled)
     assert all(np.array_equal(a, b) for a, b in zip(again, other, strict=True))
     assert not all(np.allclose(a, b) for a, b in zip(again, hands(mean), strict=True))
-    assert (
-        first["episodes"]
-        == evaluate_policy(sampled, "sticker_reach", seeds, attach_step=5, episode_length=30)[
-            "episodes"
-        ]
-    )
+    assert first == score(sampled, config)
 
 
 def test_the_evaluate_command_runs_and_fails_cleanly(trained_run, tmp_path, capsys) -> None:

@@ -22,8 +22,8 @@ import torch
 
 from selfprior_mj.cli import main
 from selfprior_mj.config import apply_overrides, preset
-from selfprior_mj.evaluation.diagnostics import FRAME_TYPES
 from selfprior_mj.evaluation.protocol import ProtocolConfig, evaluate_runs
+from selfprior_mj.probes.diagnostics import FRAME_TYPES
 from selfprior_mj.sweep import GridSpec, LocalBackend, Lost, run_grid
 from selfprior_mj.sweep.grid import self_prior_gap
 from selfprior_mj.training import train

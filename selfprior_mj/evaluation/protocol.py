@@ -6,8 +6,8 @@ grid, and the episode runs on to ``episode_length`` (500) steps. Evaluation seed
 environment seeded ``EVAL_SEED_BASE + k`` (never a training seed), so every policy and every run
 meets the same poses and sticker places.
 
-Per step, :func:`~selfprior_mj.evaluation.evaluate.run_episode` records the agent's expected free
-energy (total and per term, as :class:`~selfprior_mj.evaluation.evaluate.Agent` scores its
+Per step, :func:`~selfprior_mj.evaluation.episode.run_episode` records the agent's expected free
+energy (total and per term, as :class:`~selfprior_mj.policy.Agent` scores its
 current state; absent for the random policy), the hand position, whether the sticker is on, the
 3-D hand-sticker distance and, optionally, the tactile frame as uint8. Per episode
 (:func:`episode_metrics`):
@@ -22,7 +22,7 @@ current state; absent for the random policy), the hand position, whether the sti
   within 400;
 - **how the hand moved about the sticker** (why a sticker stays on): the closest 3-D distance,
   the longest run of consecutive steps in reach, and the share of steps on which the hand turns
-  back on its previous step (:meth:`~selfprior_mj.evaluation.evaluate.EpisodeTrace.contact`);
+  back on its previous step (:meth:`~selfprior_mj.evaluation.episode.EpisodeTrace.contact`);
 - **mean EFE** (the agent's total) before attachment, while the sticker is on, and after removal:
   Fig. 8b's claim is that EFE rises when the sticker goes on and falls back when it comes off.
 
@@ -36,16 +36,16 @@ episodes (:func:`bootstrap_over_runs`), and ``per_run`` in ``eval.json`` shows e
 
 Controls, on the same seeds (``ProtocolConfig.baselines``, ``ProtocolConfig.phantom``):
 
-- ``random``: unbiased uniform babbling (:func:`~selfprior_mj.evaluation.evaluate.random_policy`);
+- ``random``: unbiased uniform babbling (:func:`~selfprior_mj.policy.random_policy`);
 - ``babbler``: the runs' own training babbler
-  (:func:`~selfprior_mj.evaluation.evaluate.babbler_policy`), which may rest the hand on the
+  (:func:`~selfprior_mj.policy.babbler_policy`), which may rest the hand on the
   skin and so touch a sticker often: the fair control for an agent trained beside it;
 - ``phantom``: each agent again, with a caregiver who attaches nothing the agent can feel
   (:class:`~selfprior_mj.tasks.StickerReach` ``phantom``), scored against where the sticker
   would have gone: how often the agent's own resting and wandering "reaches".
 
-:func:`write_outputs` writes ``eval.json``, ``episodes.csv``, ``traces.npz`` and the figures of
-:mod:`selfprior_mj.evaluation.figures`: Fig. 8a (tactile frames after attachment), Fig. 8b (EFE
+:func:`~selfprior_mj.evaluation.report.write_outputs` writes ``eval.json``, ``episodes.csv``,
+``traces.npz`` and the figures of :mod:`selfprior_mj.evaluation.figures`: Fig. 8a (tactile frames after attachment), Fig. 8b (EFE
 aligned at attachment and at removal) and the histogram of removal times against the baseline.
 
 Example:
@@ -61,9 +61,7 @@ Example:
 
 from __future__ import annotations
 
-import csv
 import dataclasses
-import json
 import math
 import statistics
 from collections.abc import Callable, Mapping, Sequence
@@ -75,37 +73,38 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from selfprior_mj.config import TrainingConfig, cpu
-from selfprior_mj.evaluation.evaluate import (
+from selfprior_mj.evaluation.episode import (
     EVAL_SEED_BASE,
     EpisodeTrace,
-    agent_policy,
-    babbler_policy,
     evaluation_env,
     home_spread_mm,
-    random_policy,
     rest_groups,
     run_episode,
 )
+from selfprior_mj.policy import agent_policy, babbler_policy, random_policy
+from selfprior_mj.run_dir import RunDir
+from selfprior_mj.training.loop import load_checkpoint
 
 __all__ = [
     "Episode",
     "ProtocolConfig",
     "ProtocolResult",
     "aggregate",
+    "babbling_of",
     "bootstrap_interval",
     "bootstrap_over_runs",
     "check_run_dir",
     "episode_metrics",
     "evaluate_runs",
+    "headline",
     "run_protocol",
-    "table",
+    "score",
     "wilson_interval",
-    "write_outputs",
 ]
 
 MakePolicy = Callable[[dm_env.Environment, int], Callable[[dm_env.TimeStep], np.ndarray]]
 
-POLICIES = ("agent", "phantom", "random", "babbler")
+POLICIES = ("agent", "sampled", "phantom", "random", "babbler")
 """The protocol's policies: the agents, and the controls of the module docstring."""
 
 RATES = {"reach_rate": "reached", "removal_rate": "removed", "quick_reach_rate": "reached_quickly"}
@@ -132,6 +131,10 @@ class ProtocolConfig:
             seeds.
         phantom: Also run each agent with a phantom sticker (see the module docstring).
         deterministic: The agent acts with its mean action (no exploration noise).
+        sampled: Also run each agent sampling its actions from q(a|s), as it acts in training
+            (Appendix A.3: the policy network outputs a Gaussian "and samples from this
+            distribution"), as the policy ``sampled``; the samples are seeded by the
+            evaluation seed.
         record_tactile: Keep every tactile frame (uint8, 2.4 kB a step) for Fig. 8a.
         confidence: Level of the intervals.
         bootstrap: Bootstrap resamples.
@@ -146,6 +149,7 @@ class ProtocolConfig:
     baselines: bool = True
     phantom: bool = True
     deterministic: bool = True
+    sampled: bool = False
     record_tactile: bool = True
     confidence: float = 0.95
     bootstrap: int = 10_000
@@ -201,8 +205,8 @@ def episode_metrics(trace: EpisodeTrace, reach_window: int = 400, quick_window: 
     ``start_on_arm`` (whether the hand touched the arm at the first observation showing the
     sticker, ``None`` without attachment: §4.2's agent reached "even when the right hand was not
     initially touching the arm"), ``closest_mm``, ``longest_in_reach`` and ``reversals``
-    (:meth:`~selfprior_mj.evaluation.evaluate.EpisodeTrace.contact`), ``hand_at_attach_mm`` and
-    ``hand_at_end_mm`` (:meth:`~selfprior_mj.evaluation.evaluate.EpisodeTrace.places`), and
+    (:meth:`~selfprior_mj.evaluation.episode.EpisodeTrace.contact`), ``hand_at_attach_mm`` and
+    ``hand_at_end_mm`` (:meth:`~selfprior_mj.evaluation.episode.EpisodeTrace.places`), and
     ``efe_before_attach``, ``efe_while_attached``, ``efe_after_removal``: the mean
     total EFE over the observations of each phase (``None`` when the policy scores no EFE or the
     phase never happens). After removal means from the first observation without the sticker on.
@@ -366,9 +370,9 @@ def aggregate(
     removal rates of the episodes whose hand touched the arm when the sticker appeared
     (``on_arm``) and of the others (``off_arm``). Where the hand rests: ``home_spread_mm``, the
     median distance of the hand at attachment from the episodes' median place
-    (:func:`~selfprior_mj.evaluation.evaluate.home_spread_mm`), and ``unreached_rest_groups``,
+    (:func:`~selfprior_mj.evaluation.episode.home_spread_mm`), and ``unreached_rest_groups``,
     the 6 mm groups the never-reached episodes end in
-    (:func:`~selfprior_mj.evaluation.evaluate.rest_groups`). A policy has its place per run:
+    (:func:`~selfprior_mj.evaluation.episode.rest_groups`). A policy has its place per run:
     read these in ``per_run``; pooled over runs they mix the runs' places.
     """
 
@@ -489,24 +493,31 @@ def run_protocol(
     config: ProtocolConfig | None = None,
     progress: bool = True,
     babbler: MakePolicy | None = None,
+    sampled: Mapping[str, MakePolicy] | None = None,
 ) -> ProtocolResult:
     """Runs the Fig. 8 protocol (§4.2) for each agent and the configured controls.
 
     Arguments:
-        agents: Run name -> ``make_policy(env, k)`` (as for ``evaluate_policy``); each becomes
+        agents: Run name -> ``make_policy(env, k)`` (``selfprior_mj.policy``); each becomes
             the ``agent`` policy of that run, and with ``config.phantom`` its ``phantom``
             policy too. A policy whose callable keeps ``expected_free_energy`` (an
-            :class:`~selfprior_mj.evaluation.evaluate.Agent` or its ``act``) has its EFE
+            :class:`~selfprior_mj.policy.Agent` or its ``act``) has its EFE
             recorded.
         config: The protocol's settings (default :class:`ProtocolConfig`; ``config.task``
             ``None`` means ``sticker_reach``).
         progress: Show a tqdm bar over all episodes.
         babbler: ``make_policy`` of the training babbler baseline (default: the ``cpu``
-            preset's babbling, :func:`~selfprior_mj.evaluation.evaluate.babbler_policy`).
+            preset's babbling, :func:`~selfprior_mj.policy.babbler_policy`).
+        sampled: Run name -> ``make_policy`` of the same agent sampling its actions, run as
+            the policy ``sampled`` when ``config.sampled``.
     """
     config = config or ProtocolConfig()
     task = config.task or "sticker_reach"
     jobs = [("agent", name, make, False) for name, make in agents.items()]
+    if config.sampled:
+        if sampled is None or set(sampled) != set(agents):
+            raise ValueError("config.sampled needs a sampling make_policy for every agent")
+        jobs += [("sampled", name, make, False) for name, make in sampled.items()]
     if config.phantom:
         jobs += [("phantom", name, make, True) for name, make in agents.items()]
     if config.baselines:
@@ -541,17 +552,7 @@ def _run_names(paths: Sequence[Path]) -> list[str]:
 def check_run_dir(path: str | Path) -> Path:
     """``path`` as a ``Path`` if it is a trained run (a directory with a checkpoint), else a
     ``FileNotFoundError`` that says which of the two it is not."""
-    from selfprior_mj.training.loop import CHECKPOINT
-
-    path = Path(path)
-    if not path.is_dir():
-        what = "is not a directory" if path.exists() else "does not exist"
-        raise FileNotFoundError(f"run directory {path} {what}")
-    if not (path / CHECKPOINT).is_file():
-        raise FileNotFoundError(
-            f"{path} is not a trained run: it has no {CHECKPOINT} (train one with train.py)"
-        )
-    return path
+    return RunDir(path).check_trained().root
 
 
 def evaluate_runs(
@@ -564,19 +565,18 @@ def evaluate_runs(
     Raises ``FileNotFoundError`` naming a directory that is missing or holds no checkpoint, and
     ``ValueError`` when the runs were trained on different tasks than ``config.task``.
     """
-    from selfprior_mj.training.loop import load_checkpoint
-
     config = config or ProtocolConfig()
     paths = [check_run_dir(p) for p in run_dirs]
     if not paths:
         raise ValueError("give at least one run directory")
-    agents, tasks_of_runs, babblers, trainings = {}, {}, {}, []
+    agents, sampled, tasks_of_runs, babblers, trainings = {}, {}, {}, {}, []
     for name, path in zip(_run_names(paths), paths, strict=True):
         run_config, model, _ = load_checkpoint(path)
         tasks_of_runs[name] = run_config.training.task
         babblers[name] = babbling_of(run_config.training)
         trainings.append(run_config.training)
         agents[name] = agent_policy(model, config.deterministic, track_efe=True)
+        sampled[name] = agent_policy(model, deterministic=False, track_efe=True)
     wanted = config.task or next(iter(tasks_of_runs.values()))
     if any(task != wanted for task in tasks_of_runs.values()):
         raise ValueError(
@@ -588,12 +588,11 @@ def evaluate_runs(
             "training babbler to compare with: evaluate them separately, or without baselines"
         )
     babbler = babbler_policy(trainings[0])
-    result = run_protocol(agents, dataclasses.replace(config, task=wanted), progress, babbler)
+    result = run_protocol(
+        agents, dataclasses.replace(config, task=wanted), progress, babbler, sampled
+    )
     result.sources = {name: str(path) for name, path in zip(result.runs, paths, strict=True)}
     return result
-
-
-# -- outputs ----------------------------------------------------------------------------------
 
 
 def babbling_of(training: TrainingConfig) -> tuple:
@@ -601,179 +600,34 @@ def babbling_of(training: TrainingConfig) -> tuple:
     return (training.babbling, tuple(training.babbling_bias), tuple(training.babbling_rests))
 
 
-def _jsonable(value: object) -> object:
-    """NaN and infinities become ``None``; numpy scalars and tuples plain JSON."""
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, (np.floating, float)):
-        return float(value) if math.isfinite(value) else None
-    if isinstance(value, np.integer):
-        return int(value)
-    if isinstance(value, np.bool_):
-        return bool(value)
-    return value
-
-
-_CSV_COLUMNS = (
-    "policy",
-    "run",
-    "seed",
-    "env_seed",
-    "attach_step",
-    "sticker_u_mm",
-    "sticker_v_mm",
-    "reached",
-    "time_to_touch",
-    "reached_quickly",
-    "removed",
-    "time_to_removal",
-    "on_grid",
-    "closest_mm",
-    "longest_in_reach",
-    "reversals",
-    "start_on_arm",
-    "efe_before_attach",
-    "efe_while_attached",
-    "efe_after_removal",
-)
-
-
-def _csv_row(episode: Episode) -> dict:
-    m = episode.metrics
-    row = {key: m.get(key) for key in _CSV_COLUMNS} | {
-        "policy": episode.policy,
-        "run": episode.run or "",
-    }
-    u, v = m["sticker"] if m["sticker"] is not None else (None, None)
-    row["sticker_u_mm"] = None if u is None else round(1e3 * u, 3)
-    row["sticker_v_mm"] = None if v is None else round(1e3 * v, 3)
-    return {key: "" if value is None else value for key, value in row.items()}
-
-
-def _stacked(episodes: list[Episode]) -> dict[str, np.ndarray]:
-    if not episodes:
-        return {}
-    traces = [e.trace for e in episodes]
-    arrays = {
-        name: np.stack([getattr(t, name) for t in traces])
-        for name in ("hand", "sticker", "attached", "distance", "on_grid")
-    }
-    if all(t.touching is not None for t in traces):
-        arrays["touching"] = np.stack([t.touching for t in traces])
-    for term in dict.fromkeys(term for t in traces for term in t.efe):
-        nan = np.full(len(traces[0].attached), np.nan)
-        arrays[f"efe_{term}"] = np.stack([t.efe.get(term, nan) for t in traces])
-    arrays["seed"] = np.array([e.seed for e in episodes])
-    arrays["run"] = np.array([e.run or "" for e in episodes])
-    return arrays
-
-
-def _pct(rate: dict) -> str:
-    return f"{rate['k']}/{rate['n']} ({100 * rate['rate']:.0f}%)" if rate["n"] else "-"
-
-
-def _touch_time(summary: dict, window: int) -> str:
-    median = summary["median_time_to_touch"]
-    return f"> {window}" if median is None else f"{median:g}"
-
-
-def table(result: ProtocolResult) -> str:
-    """The per-run table in Markdown: for each run, the agent's reach, removal, reach within
-    ``quick_window`` and median time to touch, and its phantom's rates; then the pooled agent
-    (with the interval over runs when there are several), the phantom and the baselines."""
-    c = result.config
-    quick = c.quick_window
-    head = (
-        f"| run | reach | removal | reach ≤ {quick} steps | median time to touch | "
-        f"phantom reach | phantom removal | phantom reach ≤ {quick} |\n"
-        "|---|---:|---:|---:|---:|---:|---:|---:|"
+def score(make_policy: MakePolicy, config: ProtocolConfig | None = None) -> dict:
+    """The protocol for one policy alone, without controls, phantom or tactile frames:
+    :func:`aggregate` of its episodes (the periodic evaluation during training, the offline
+    actor's)."""
+    config = dataclasses.replace(
+        config or ProtocolConfig(),
+        baselines=False,
+        phantom=False,
+        sampled=False,
+        record_tactile=False,
     )
-    phantom = result.per_run("phantom")
-    rows = []
-    for run, s in result.per_run().items():
-        p = phantom.get(run)
-        rows.append(
-            f"| {run} | {_pct(s['reach_rate'])} | {_pct(s['removal_rate'])} | "
-            f"{_pct(s['quick_reach_rate'])} | {_touch_time(s, c.reach_window)} | "
-            + (
-                f"{_pct(p['reach_rate'])} | {_pct(p['removal_rate'])} | "
-                f"{_pct(p['quick_reach_rate'])} |"
-                if p
-                else "- | - | - |"
-            )
-        )
-    summary = result.summary()
-    for policy in POLICIES:
-        if policy not in summary:
-            continue
-        s = summary[policy]
-        cells = []
-        for rate in ("reach_rate", "removal_rate", "quick_reach_rate"):
-            cell = _pct(s[rate])
-            spread = s[rate].get("over_runs")
-            if spread and spread["ci"]:
-                low, high = spread["ci"]
-                cell += f", {100 * low:.0f}–{100 * high:.0f}% over runs"
-            cells.append(cell)
-        name = {"agent": "**all runs**", "phantom": "all runs, phantom"}.get(policy, policy)
-        rows.append(f"| {name} | {' | '.join(cells)} | {_touch_time(s, c.reach_window)} | | | |")
-    return "\n".join([head, *rows])
+    return run_protocol({"agent": make_policy}, config, progress=False).summary()["agent"]
 
 
-def write_outputs(result: ProtocolResult, out_dir: str | Path) -> dict[str, Path]:
-    """Writes the protocol's outputs into ``out_dir`` (created if needed); returns their paths.
+def headline(summary: dict) -> dict[str, float | None]:
+    """The scalar figures of an :func:`aggregate`: each rate, the median time to touch, and the
+    means of the fraction of steps over the grid, the closest approach and the turning back.
 
-    - ``eval.json``: the config, the intervals used, aggregates per policy and per run, and
-      every episode's metrics;
-    - ``episodes.csv``: one row per episode per policy;
-    - ``table.md``: the per-run table (:func:`table`);
-    - ``traces.npz``: the per-step arrays of every episode (``agent_*``, ``phantom_*``,
-      ``random_*``, ``babbler_*``);
-    - ``fig8a_tactile.png``, ``fig8b_efe.png``, ``removal_times.png``, ``time_to_touch.png``:
-      see
-      :mod:`selfprior_mj.evaluation.figures`.
+    >>> headline({"reach_rate": {"rate": 0.5}, "median_time_to_touch": 12.0,
+    ...           "on_grid": {"mean": 0.7}})
+    {'reach_rate': 0.5, 'median_time_to_touch': 12.0, 'on_grid': 0.7}
     """
-    from selfprior_mj.evaluation import figures
-
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    c = result.config
-    paths = {
-        "json": out / "eval.json",
-        "csv": out / "episodes.csv",
-        "table": out / "table.md",
-        "traces": out / "traces.npz",
-        "fig8a": out / "fig8a_tactile.png",
-        "fig8b": out / "fig8b_efe.png",
-        "removal_times": out / "removal_times.png",
-        "time_to_touch": out / "time_to_touch.png",
+    out: dict[str, float | None] = {
+        rate: summary[rate]["rate"] for rate in RATES if rate in summary
     }
-    report = {
-        "protocol": "sticker reaching, the paper's continuous experiment (§4.2, Fig. 8)",
-        "config": dataclasses.asdict(c) | {"task": result.task, "eval_seed_base": EVAL_SEED_BASE},
-        "intervals": f"{100 * c.confidence:g}% {INTERVALS}; {c.bootstrap} bootstrap resamples",
-        "runs": result.sources or {name: name for name in result.runs},
-        "geometry": result.geometry,
-        "aggregates": result.summary(),
-        "per_run": result.per_run(),
-        "per_run_phantom": result.per_run("phantom"),
-        "episodes": [{"policy": e.policy, "run": e.run, **e.metrics} for e in result.episodes],
-        "files": {key: path.name for key, path in paths.items()},
-    }
-    paths["json"].write_text(json.dumps(_jsonable(report), indent=2) + "\n")
-    with paths["csv"].open("w", newline="") as stream:
-        writer = csv.DictWriter(stream, fieldnames=_CSV_COLUMNS)
-        writer.writeheader()
-        writer.writerows(_csv_row(e) for e in result.episodes)
-    paths["table"].write_text(table(result) + "\n")
-    arrays = {}
-    for policy in POLICIES:
-        arrays |= {f"{policy}_{k}": v for k, v in _stacked(result.of(policy)).items()}
-    np.savez_compressed(paths["traces"], **arrays)
-    figures.plot_tactile_strip(result, paths["fig8a"])
-    figures.plot_efe(result, paths["fig8b"])
-    figures.plot_removal_times(result, paths["removal_times"])
-    figures.plot_time_to_touch(result, paths["time_to_touch"])
-    return paths
+    if "median_time_to_touch" in summary:
+        out["median_time_to_touch"] = summary["median_time_to_touch"]
+    for name in ("on_grid", "closest_mm", "reversals"):
+        if name in summary:
+            out[name] = summary[name]["mean"]
+    return out

@@ -9,7 +9,7 @@ baseline). Trials run in parallel on a backend (:mod:`selfprior_mj.sweep.backend
 processes of this machine by default, or Ray tasks on a local Ray instance or a cluster. The
 results are then pooled, whichever backend ran them: the agent's episodes of every finished
 trial and the random baseline on the same env seeds go through
-:func:`~selfprior_mj.evaluation.protocol.write_outputs` (``eval.json``, ``episodes.csv``,
+:func:`~selfprior_mj.evaluation.report.write_outputs` (``eval.json``, ``episodes.csv``,
 ``traces.npz``, the figures), and ``grid.json`` records every trial's status.
 
 Layout of ``out``::
@@ -337,7 +337,7 @@ def _protocol_key(protocol: ProtocolConfig) -> dict:
 def _training_state(run_dir: Path, config: configs.Config) -> str:
     """``new``, ``interrupted`` or ``trained``; ``ValueError`` if the run directory holds a
     run of another configuration."""
-    from selfprior_mj.training.loop import CHECKPOINT
+    from selfprior_mj.run_dir import CHECKPOINT
 
     stored = _read_json(run_dir / "config.json")
     checkpoint = run_dir / CHECKPOINT
@@ -368,7 +368,7 @@ def trial_finished(spec: GridSpec, seed: int) -> bool:
     """Whether model seed ``seed`` is done: a checkpoint at the configured number of episodes
     and an evaluation file of the current protocol (read from ``trial_eval.json``, which
     records the training it evaluated; the checkpoint itself is not loaded)."""
-    from selfprior_mj.training.loop import CHECKPOINT
+    from selfprior_mj.run_dir import CHECKPOINT
 
     run_dir = spec.run_dir(seed)
     meta = _read_json(run_dir / TRIAL_EVAL)
@@ -420,7 +420,7 @@ def _save_evaluation(run_dir: Path, meta: dict, episodes: Sequence) -> None:
 def load_trial_evaluation(spec: GridSpec, seed: int) -> tuple[str, list, dict]:
     """A finished trial's evaluation: its run name, its protocol episodes (``agent`` and
     ``phantom``, metrics recomputed from the traces) and its ``trial_eval.json``."""
-    from selfprior_mj.evaluation.evaluate import EpisodeTrace
+    from selfprior_mj.evaluation.episode import EpisodeTrace
     from selfprior_mj.evaluation.protocol import Episode, episode_metrics
 
     run_dir = spec.run_dir(seed)
@@ -452,7 +452,7 @@ def load_trial_evaluation(spec: GridSpec, seed: int) -> tuple[str, list, dict]:
 def self_prior_gap(frame_types: dict[str, dict[str, float]]) -> float:
     """Mean log-density of sticker-free frames minus that of frames showing the sticker away
     from the hand (``sticker/no_touch``, ``sticker/touch_elsewhere``), each type weighted by
-    its frame count, from :func:`~selfprior_mj.evaluation.diagnostics.self_prior_by_frame_type`.
+    its frame count, from :func:`~selfprior_mj.probes.diagnostics.self_prior_by_frame_type`.
     Positive: the sticker is surprising, the drive to reach exists."""
 
     def mean(names: tuple[str, ...]) -> float:
@@ -469,7 +469,7 @@ def _frame_types(run_dir: Path, config: configs.Config, spec: GridSpec) -> dict 
     same), so that a grid report can say why a seed does not reach; ``None`` without one."""
     if config.efe.self_prior <= 0:
         return None
-    from selfprior_mj.evaluation.diagnostics import self_prior_by_frame_type
+    from selfprior_mj.probes.diagnostics import self_prior_by_frame_type
     from selfprior_mj.training.loop import load_checkpoint
 
     _, agent, _ = load_checkpoint(run_dir)
@@ -865,7 +865,7 @@ def run_grid(
             geometry = geometry or meta.get("geometry", {})
         if pooled_runs:
             result = _pool(spec, config, pooled_runs, episodes, sources, geometry, say)
-            from selfprior_mj.evaluation.protocol import write_outputs
+            from selfprior_mj.evaluation.report import write_outputs
 
             paths = write_outputs(result, out)
         else:
@@ -889,8 +889,8 @@ def _pool(
 ) -> ProtocolResult:
     """The pooled protocol result: every finished trial's episodes (its agent and phantom)
     plus, if configured, the baselines run here on the same env seeds."""
-    from selfprior_mj.evaluation.evaluate import babbler_policy
     from selfprior_mj.evaluation.protocol import POLICIES, run_protocol
+    from selfprior_mj.policy import babbler_policy
 
     protocol = dataclasses.replace(spec.protocol, task=spec.protocol.task or config.training.task)
     if protocol.baselines:

@@ -226,7 +226,7 @@ class SelfPriorAgent(nn.Module):
     def learn_behaviour(self, start: LatentState, rng: np.random.Generator) -> dict[str, float]:
         """``actor_critic.updates`` actor-and-utility updates by imagination from ``start``
         (posterior states); returns the last one's scalars. Used by :meth:`update` and by
-        ``training.offline``, so both honour the same setting."""
+        ``probes.offline``, so both honour the same setting."""
         for _ in range(self.config.actor_critic.updates):
             metrics = self._learn_behaviour_once(start, rng)
         return metrics

@@ -21,10 +21,9 @@ from pathlib import Path
 
 import torch
 
-__all__ = ["CHECKPOINT", "PREVIOUS", "CheckpointError", "read_checkpoint", "write_checkpoint"]
+from selfprior_mj.run_dir import CHECKPOINT, PREVIOUS
 
-CHECKPOINT = "checkpoint.pt"
-PREVIOUS = "checkpoint.previous.pt"
+__all__ = ["CHECKPOINT", "PREVIOUS", "CheckpointError", "read_checkpoint", "write_checkpoint"]
 
 
 class CheckpointError(ValueError):

@@ -1,10 +1,9 @@
 r"""Headless training: collect episodes, update, log, evaluate, checkpoint, resume.
 
-A run directory holds ``config.json`` (the resolved config), ``run.json`` (seed, versions, git
-commit, command), ``episodes/`` (every collected episode, written once), ``checkpoint.pt``
-(written atomically every ``checkpoint_every`` episodes and at the end), ``tb/`` (TensorBoard)
-and ``eval.jsonl`` (periodic evaluations). ``train(..., resume=True)`` reloads the checkpoint and
-the episodes it had seen and carries on.
+A run directory (its layout: :mod:`selfprior_mj.run_dir`) holds the resolved config, the run's
+record, every collected episode (written once), the checkpoint (written atomically every
+``checkpoint_every`` episodes and at the end), TensorBoard logs and the periodic evaluations.
+``train(..., resume=True)`` reloads the checkpoint and the episodes it had seen and carries on.
 
 Reproducibility: a run's randomness is the training's own streams, all seeded from the run's
 seed and all carried in the checkpoint: numpy's generator (episode plans, babblers' seeds,
@@ -30,7 +29,6 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import json
 import math
 import time
 import warnings
@@ -46,11 +44,13 @@ from selfprior_mj.babbling import training_babbler
 from selfprior_mj.config import Config, validate
 from selfprior_mj.efe import PreferredPrior
 from selfprior_mj.provenance import run_record
+from selfprior_mj.run_dir import RunDir
+from selfprior_mj.seeds import training_env_seed
 from selfprior_mj.training.agent import NonFiniteLoss, SelfPriorAgent
-from selfprior_mj.training.checkpoint import CHECKPOINT, read_checkpoint, write_checkpoint
+from selfprior_mj.training.checkpoint import read_checkpoint, write_checkpoint
 from selfprior_mj.training.replay import Episode, Replay
 
-__all__ = ["CHECKPOINT", "collect", "extend", "load_checkpoint", "train"]
+__all__ = ["collect", "extend", "load_checkpoint", "train"]
 
 
 @dataclass
@@ -71,12 +71,13 @@ def _plan(config: Config, episodes_done: int, rng: np.random.Generator) -> Episo
 
 
 def make_envs(config: Config, seed: int) -> list:
-    """The run's ``training.envs`` environments; env ``i`` has seed ``(1000 seed + i) mod 2**32``
-    (dm_control's ``RandomState`` takes 32-bit seeds). A resumed run makes them with the same
-    seeds and then restores their random states from the checkpoint (:func:`env_states`)."""
+    """The run's ``training.envs`` environments, env ``i`` seeded
+    :func:`~selfprior_mj.seeds.training_env_seed` ``(seed, i)``. A resumed run makes them with
+    the same seeds and then restores their random states from the checkpoint
+    (:func:`env_states`)."""
     t = config.training
     return [
-        tasks.load(t.task, seed=(seed * 1000 + i) % 2**32, episode_length=t.episode_length)
+        tasks.load(t.task, seed=training_env_seed(seed, i), episode_length=t.episode_length)
         for i in range(t.envs)
     ]
 
@@ -248,10 +249,9 @@ def extend(run_dir: str | Path, episodes: int) -> Config:
     (from, to, when, git commit), so the run says how it came to its length. Raises
     ``ValueError`` if ``episodes`` is fewer than the run has already trained.
     """
-    run_dir = Path(run_dir)
-    if not (run_dir / CHECKPOINT).is_file():
-        raise FileNotFoundError(f"no {CHECKPOINT} in {run_dir}: nothing to extend")
-    config = Config.from_dict(json.loads((run_dir / "config.json").read_text()))
+    run = RunDir(run_dir)
+    run.require_checkpoint("extend")
+    config = Config.from_dict(run.read_json(run.config))
     # the progress only: no agent is built (load_checkpoint would build and fill one)
     checkpoint = read_checkpoint(run_dir)
     trained = checkpoint["progress"]["episodes"]
@@ -264,14 +264,14 @@ def extend(run_dir: str | Path, episodes: int) -> Config:
     config = dataclasses.replace(
         config, training=dataclasses.replace(config.training, episodes=episodes)
     )
-    (run_dir / "config.json").write_text(json.dumps(config.to_dict(), indent=2) + "\n")
-    run = json.loads((run_dir / "run.json").read_text())
+    run.write_json(run.config, config.to_dict())
+    stored = run.read_json(run.record)
     record = run_record()
-    run.setdefault("extended", []).append(
+    stored.setdefault("extended", []).append(
         {"from": before, "to": episodes, "trained_then": trained}
         | {key: record[key] for key in ("command", "started", "git")}
     )
-    (run_dir / "run.json").write_text(json.dumps(run, indent=2) + "\n")
+    run.write_json(run.record, stored)
     return config
 
 
@@ -280,10 +280,9 @@ def load_checkpoint(
 ) -> tuple[Config, SelfPriorAgent, dict]:
     """The run's config, its agent (networks and optimisers restored) and the checkpoint
     (read with ``weights_only``: see ``training.checkpoint``)."""
-    run_dir = Path(run_dir)
-    if not (run_dir / CHECKPOINT).is_file():
-        raise FileNotFoundError(f"no {CHECKPOINT} in {run_dir}: nothing to resume or load")
-    config = Config.from_dict(json.loads((run_dir / "config.json").read_text()))
+    run = RunDir(run_dir)
+    run.require_checkpoint()
+    config = Config.from_dict(run.read_json(run.config))
     env = tasks.load(config.training.task)
     agent = SelfPriorAgent(config, env.observation_spec(), env.action_spec(), preferred_prior)
     checkpoint = read_checkpoint(run_dir)
@@ -329,10 +328,11 @@ def train(
     from torch.utils.tensorboard import SummaryWriter
 
     run_dir = Path(run_dir)
+    run = RunDir(run_dir)
     if resume:
         config, agent, checkpoint = load_checkpoint(run_dir, preferred_prior)
         done = checkpoint["progress"]
-        seed = json.loads((run_dir / "run.json").read_text())["seed"]
+        seed = run.read_json(run.record)["seed"]
         rng = np.random.default_rng()
         rng.bit_generator.state = checkpoint["numpy_rng"]
         torch.set_rng_state(checkpoint["torch_rng"])
@@ -340,20 +340,17 @@ def train(
             torch.cuda.set_rng_state_all(checkpoint["cuda_rng"])
     else:
         validate(config)
-        if (run_dir / CHECKPOINT).exists():
+        if run.checkpoint.exists():
             raise FileExistsError(f"{run_dir} already holds a run; pass --resume to continue it")
-        (run_dir / "episodes").mkdir(parents=True, exist_ok=True)
-        (run_dir / "config.json").write_text(json.dumps(config.to_dict(), indent=2) + "\n")
-        (run_dir / "run.json").write_text(
-            json.dumps(
-                {
-                    "seed": seed,
-                    "threads": threads or config.training.threads or torch.get_num_threads(),
-                    **run_record(),
-                },
-                indent=2,
-            )
-            + "\n"
+        run.episodes.mkdir(parents=True, exist_ok=True)
+        run.write_json(run.config, config.to_dict())
+        run.write_json(
+            run.record,
+            {
+                "seed": seed,
+                "threads": threads or config.training.threads or torch.get_num_threads(),
+                **run_record(),
+            },
         )
         torch.manual_seed(seed)
         rng = np.random.default_rng(seed)
@@ -366,7 +363,7 @@ def train(
         torch.set_num_threads(threads)
     agent = _on_device(agent, t.device)
     replay = Replay(t.replay_episodes)
-    files = sorted((run_dir / "episodes").glob("*.npz"))
+    files = sorted(run.episodes.glob("*.npz"))
     for path in files[: done["episodes"]][-t.replay_episodes :]:
         replay.add(Episode.load(path))
     envs = make_envs(config, seed)
@@ -374,12 +371,12 @@ def train(
         set_env_states(envs, checkpoint["env_rng"])
     elif resume:  # a checkpoint that predates the environments' states in it
         warnings.warn(
-            f"{run_dir / CHECKPOINT} carries no environment states; the environments are "
+            f"{run.checkpoint} carries no environment states; the environments are "
             "reseeded, so the resumed run differs from an uninterrupted one",
             stacklevel=2,
         )
         envs = make_envs(config, seed + 7919 * done["episodes"])
-    writer = SummaryWriter(str(run_dir / "tb"))
+    writer = SummaryWriter(str(run.tensorboard))
     bar = tqdm(
         total=t.episodes,
         initial=done["episodes"],
@@ -393,7 +390,7 @@ def train(
             plans = [_plan(config, done["episodes"] + i, rng) for i in range(len(envs))]
             episodes, diagnostics = collect(agent, envs, plans, config, rng)
             for episode, d in zip(episodes, diagnostics, strict=True):
-                episode.save(run_dir / "episodes" / f"{done['episodes']:06d}.npz")
+                episode.save(run.episodes / f"{done['episodes']:06d}.npz")
                 replay.add(episode)
                 done["episodes"] += 1
                 since_checkpoint += 1
@@ -453,8 +450,7 @@ def train(
             if t.eval_every and evaluate_fn and done["episodes"] % t.eval_every < len(envs):
                 with own_stream(seed * 1_000_003 + done["episodes"], t.device):
                     result = evaluate_fn(agent, config, done)
-                with open(run_dir / "eval.jsonl", "a") as f:
-                    f.write(json.dumps(result) + "\n")
+                run.append_eval(result)
                 for key, value in result.items():
                     if key not in ("episodes_done", "updates", "hours") and isinstance(
                         value, (int, float)
@@ -466,7 +462,7 @@ def train(
     except NonFiniteLoss as err:
         raise NonFiniteLoss(
             f"{err} after {done['updates']} updates; the run stopped and its last checkpoint "
-            f"({run_dir / CHECKPOINT}) is intact"
+            f"({run.checkpoint}) is intact"
         ) from None
     finally:
         bar.close()

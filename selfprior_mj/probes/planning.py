@@ -78,7 +78,7 @@ def plan_first_action(
 def mpc_policy(
     model: SelfPriorAgent, cost: str = "self_prior", sequences: int = 128, horizon: int = 10
 ):
-    """``make_policy`` for :func:`~selfprior_mj.evaluation.evaluate.evaluate_policy`: the agent
+    """``make_policy`` for the evaluation protocol (:mod:`selfprior_mj.evaluation`): the agent
     filters observations as usual and plans each action on its world model."""
     model.eval()
     cost_fn = _cost_of(model, cost)

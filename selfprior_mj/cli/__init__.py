@@ -1,5 +1,8 @@
 r"""The ``selfprior-mj`` command (also ``python -m selfprior_mj``).
 
+- ``selfprior-mj train``: the main job: train a run headless, evaluate it by the protocol of
+  Fig. 8 with its controls, render its reaching video (:mod:`selfprior_mj.cli.train`;
+  ``python train.py`` is the same command).
 - ``selfprior-mj doctor``: versions, the chosen ``MUJOCO_GL``, and which offscreen backends render.
 - ``selfprior-mj video``: a random-policy (babbling) episode with a sticker, as an MP4 or GIF;
   with ``--run RUN_DIR``, a trained agent's reaching episode with a live trace of its expected
@@ -11,6 +14,9 @@ r"""The ``selfprior-mj`` command (also ``python -m selfprior_mj``).
   experiments): trains every model seed, evaluates each on the env seeds and pools one report,
   in parallel on this machine's cores or, with ``--backend ray``, on Ray
   (:mod:`selfprior_mj.sweep`). Finished trials are skipped, interrupted ones resumed.
+- ``selfprior-mj discrete``: the discrete experiment of §4.1 (:mod:`selfprior_mj.discrete`).
+- ``selfprior-mj actor-offline RUN_DIR``: a probe: the actor-critic alone on a run's frozen
+  models (:mod:`selfprior_mj.probes.offline`).
 """
 
 from __future__ import annotations
@@ -81,15 +87,16 @@ def video(args: argparse.Namespace) -> int:
     else:
         import torch
 
-        from selfprior_mj.evaluation.evaluate import EVAL_SEED_BASE, Agent
-        from selfprior_mj.evaluation.protocol import check_run_dir
+        from selfprior_mj.policy import Agent
+        from selfprior_mj.run_dir import RunDir
+        from selfprior_mj.seeds import evaluation_env_seed
         from selfprior_mj.training.loop import load_checkpoint
 
         torch.set_num_threads(args.threads)
-        run = check_run_dir(args.run)
+        run = RunDir(args.run).check_trained().root
         config, model, _ = load_checkpoint(run)
         env = tasks.load(
-            args.task or config.training.task, seed=EVAL_SEED_BASE + args.seed, **options
+            args.task or config.training.task, seed=evaluation_env_seed(args.seed), **options
         )
         agent = Agent(model)
         policy = agent.act
@@ -112,13 +119,10 @@ def evaluate(args: argparse.Namespace) -> int:
     """Runs the Fig. 8 protocol on trained runs and writes its outputs."""
     import torch
 
-    from selfprior_mj.evaluation.protocol import (
-        check_run_dir,
-        evaluate_runs,
-        write_outputs,
-    )
+    from selfprior_mj.evaluation import evaluate_runs, write_outputs
+    from selfprior_mj.run_dir import RunDir
 
-    runs = [check_run_dir(run) for run in args.runs]  # fail before anything runs
+    runs = [RunDir(run).check_trained().root for run in args.runs]  # fail before anything runs
     torch.set_num_threads(args.threads)
     config = _protocol_config(args, args.seeds, "--seeds", record_tactile=True)
     result = evaluate_runs(runs, config, progress=not args.quiet)
@@ -432,7 +436,7 @@ def actor_offline(args: argparse.Namespace) -> int:
     import torch
     from tqdm.auto import tqdm
 
-    from selfprior_mj.training.offline import train_actor_offline
+    from selfprior_mj.probes.offline import train_actor_offline
 
     def report(r: dict) -> None:
         tqdm.write(
@@ -473,9 +477,23 @@ def add_actor_offline_arguments(parser: argparse.ArgumentParser) -> None:
     _add_threads(parser)
 
 
+def discrete(args: argparse.Namespace) -> int:
+    """The discrete experiment, with its own arguments (``selfprior-mj discrete --help``)."""
+    from selfprior_mj.discrete.__main__ import main as discrete_main
+
+    return discrete_main(args.arguments)
+
+
 def _parser() -> argparse.ArgumentParser:
+    from selfprior_mj.cli.train import add_train_arguments, train
+
     parser = argparse.ArgumentParser(prog="selfprior-mj", description=__doc__.splitlines()[0])
     commands = parser.add_subparsers(dest="command", required=True)
+    train_parser = commands.add_parser(
+        "train", help="the main job: train a run headless, evaluate it, render its video"
+    )
+    add_train_arguments(train_parser)
+    train_parser.set_defaults(handler=train)
     commands.add_parser("doctor", help="report versions and working render backends").set_defaults(
         handler=doctor
     )
@@ -501,6 +519,13 @@ def _parser() -> argparse.ArgumentParser:
     )
     add_actor_offline_arguments(offline_parser)
     offline_parser.set_defaults(handler=actor_offline)
+    discrete_parser = commands.add_parser(
+        "discrete",
+        help="the discrete experiment of §4.1 (its options: selfprior-mj discrete --help)",
+        add_help=False,
+    )
+    discrete_parser.add_argument("arguments", nargs=argparse.REMAINDER)
+    discrete_parser.set_defaults(handler=discrete)
     return parser
 
 

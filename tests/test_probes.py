@@ -1,4 +1,5 @@
-"""The evaluation-only self-prior diagnostic: frame types and scores (selfprior_mj.evaluation)."""
+"""The research probes (selfprior_mj.probes): frame types and scores, the sticker the model
+draws and keeps, scripted reaches, and planning on the model."""
 
 from __future__ import annotations
 
@@ -9,7 +10,8 @@ from conftest import place_hand
 
 from selfprior_mj import tasks
 from selfprior_mj.config import preset
-from selfprior_mj.evaluation.diagnostics import (
+from selfprior_mj.evaluation import ProtocolConfig, run_protocol, score
+from selfprior_mj.probes.diagnostics import (
     FRAME_TYPES,
     _frame_type,
     decoded_sticker,
@@ -81,8 +83,7 @@ def test_the_decoded_sticker_reads_the_sticker_taxels_only(monkeypatch) -> None:
 
 
 def test_the_planner_acts_within_bounds_and_needs_a_cost_the_run_has() -> None:
-    from selfprior_mj.evaluation.evaluate import evaluate_policy
-    from selfprior_mj.evaluation.planning import mpc_policy
+    from selfprior_mj.probes.planning import mpc_policy
 
     config = preset("debug")
     env = tasks.load("sticker_reach")
@@ -95,31 +96,33 @@ def test_the_planner_acts_within_bounds_and_needs_a_cost_the_run_has() -> None:
         action = policy(time_step)
         assert action.shape == (3,) and np.all(np.abs(action) <= 1.0)
         time_step = env.step(action)
-    result = evaluate_policy(
-        mpc_policy(model, sequences=4, horizon=2), seeds=[0], attach_step=2, episode_length=8
+    result = score(
+        mpc_policy(model, sequences=4, horizon=2),
+        ProtocolConfig(seeds=(0,), attach_step=2, episode_length=8, reach_window=6),
     )
-    assert len(result["episodes"]) == 1
+    assert result["episodes"] == 1
 
 
 def test_the_scripted_reacher_removes_every_evaluation_sticker_quickly() -> None:
     """The task can be solved: a reacher that reads the true state removes the sticker within
     40 steps of attachment on each of the 8 first evaluation seeds."""
-    from selfprior_mj.evaluation.evaluate import evaluate_policy, scripted_reach
+    from selfprior_mj.probes.scripted import scripted_reach
 
+    config = ProtocolConfig(seeds=range(8), episode_length=160, baselines=False, phantom=False)
     for travel in ("lifted", "skin"):
-        result = evaluate_policy(
-            lambda env, k, travel=travel: scripted_reach(env, k, travel),
-            seeds=range(8),
-            episode_length=160,
+        result = run_protocol(
+            {travel: lambda env, k, travel=travel: scripted_reach(env, k, travel)},
+            config,
+            progress=False,
         )
-        assert result["removal_rate"] == 1.0, travel
-        assert all(r["removed_at"] <= 40 for r in result["episodes"]), travel
+        removal = [e.metrics["time_to_removal"] for e in result.of("agent")]
+        assert all(t is not None and t <= 40 for t in removal), (travel, removal)
     with pytest.raises(ValueError, match="lifted or skin"):
         scripted_reach(tasks.load("sticker_reach"), 0, "hover")
 
 
 def test_the_scripted_reach_diagnostic_scores_every_phase() -> None:
-    from selfprior_mj.evaluation.diagnostics import efe_of_scripted_reach
+    from selfprior_mj.probes.diagnostics import efe_of_scripted_reach
 
     config = preset("debug")
     env = tasks.load("sticker_reach")

@@ -17,7 +17,7 @@ For reaching to emerge, ``sticker/hidden`` (and ``sticker/covering``) must be mo
 ``sticker/no_touch`` and ``sticker/touch_elsewhere``. None of this reaches training.
 
 :func:`efe_of_scripted_reach` asks the same question of whole reaches: what the model's EFE
-says of a scripted reach and removal (:func:`~selfprior_mj.evaluation.evaluate.scripted_reach`)
+says of a scripted reach and removal (:func:`~selfprior_mj.probes.scripted.scripted_reach`)
 as it happens, and in imagination from the moment the sticker appears — whether the model and
 its self-prior give an actor anything to learn from, apart from how well the actor learns.
 :func:`self_prior_by_distance` holds the hand pressed at a distance from the sticker and reads
@@ -33,12 +33,8 @@ import numpy as np
 import torch
 
 from selfprior_mj.babbling import UniformBabbling
-from selfprior_mj.evaluation.evaluate import (
-    EVAL_SEED_BASE,
-    evaluation_env,
-    lattice_step_towards,
-    scripted_reach,
-)
+from selfprior_mj.evaluation.episode import EVAL_SEED_BASE, evaluation_env
+from selfprior_mj.probes.scripted import lattice_step_towards, scripted_reach
 from selfprior_mj.training.agent import SelfPriorAgent
 from selfprior_mj.world_model import Imagination, LatentState, imagine, open_loop
 
@@ -172,7 +168,7 @@ def _hold_near_sticker(
     model: SelfPriorAgent, task: str, k: int, distance_mm: float, hold: int, max_steps: int
 ):
     """Evaluation seed ``k`` with the sticker on at step 5 (removal off, so the hand may stay in
-    reach): a scripted hand (:func:`~selfprior_mj.evaluation.evaluate.lattice_step_towards`)
+    reach): a scripted hand (:func:`~selfprior_mj.probes.scripted.lattice_step_towards`)
     slides on the skin to the point ``distance_mm`` from the sticker's centre on the line
     towards where the hand was, and the model filters every frame. Returns ``(env, posterior
     state, unit vector from the sticker outwards)`` at the ``hold``-th frame within 1.5 mm of
@@ -216,7 +212,7 @@ def self_prior_by_distance(
     the sticker (evaluation only).
 
     Per evaluation seed and distance ``d``: the sticker goes on at step 5; a scripted hand
-    (:func:`~selfprior_mj.evaluation.evaluate.lattice_step_towards`) slides on the skin to the
+    (:func:`~selfprior_mj.probes.scripted.lattice_step_towards`) slides on the skin to the
     point ``d`` mm from the sticker's centre on the line towards where the hand was, and stays
     (the task's removal is switched off for the probe, so ``d <= 10`` mm does not remove it).
     The model filters every frame; at the ``hold``-th frame within 1.5 mm of the point:

@@ -22,6 +22,8 @@ from tqdm.auto import tqdm
 
 from selfprior_mj.actor_critic import Actor, Utility
 from selfprior_mj.config import apply_overrides
+from selfprior_mj.evaluation import ProtocolConfig, headline, score
+from selfprior_mj.policy import agent_policy
 from selfprior_mj.training.loop import load_checkpoint
 from selfprior_mj.training.replay import Episode, Replay
 
@@ -55,8 +57,6 @@ def train_actor_offline(
     Returns:
         One record per evaluation: ``updates``, ``reach_rate``, ``removal_rate``, ``on_grid``.
     """
-    from selfprior_mj.evaluation.evaluate import agent_policy, evaluate_policy
-
     for override in overrides:
         if not override.startswith(_ALLOWED):
             raise ValueError(
@@ -87,9 +87,9 @@ def train_actor_offline(
     torch.manual_seed(seed)
 
     def evaluate(done: int) -> dict:
-        result = evaluate_policy(agent_policy(agent), t.task, seeds)
+        result = headline(score(agent_policy(agent), ProtocolConfig(task=t.task, seeds=seeds)))
         agent.train()
-        record = {"updates": done, **{k: v for k, v in result.items() if k != "episodes"}}
+        record = {"updates": done, **result}
         if report is not None:
             report(record)
         return record
