@@ -1,0 +1,185 @@
+"""Presets: functions returning a :class:`~selfprior_mj.config.schema.Config`.
+
+- :func:`paper`: the Appendix's hyperparameter table (Table 3) and §4.2's schedule, row by row.
+- :func:`cpu` (the default): the paper's networks with a schedule and tricks that fit a 2-core
+  CPU; its docstring lists every change from :func:`paper`, each with its reason.
+- :func:`debug`: tiny and fast, for tests.
+- :func:`privileged`: pipeline validation only. A privileged reward (the negative hand-sticker
+  distance, read from the task's evaluation-only state) replaces the expected free energy; it
+  must learn to reach quickly, or the learning pipeline has a defect. Never a result.
+
+What each change measured, and the presets' history, are in ``docs/experiments.md``; the
+figures these docstrings once held are in
+``docs/experiments.md#2026-12-18-the-configs-docstrings-moved-here``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+
+from selfprior_mj.config.schema import Config
+
+__all__ = ["PRESETS", "cpu", "debug", "paper", "preset", "privileged"]
+
+
+def paper() -> Config:
+    """The paper's Table 3 and §4.2 schedule: 2000 episodes of 1000 steps, 100 updates after each
+    episode on B = 50 trajectories of L = 50 steps, H = 15 (every default of the schema)."""
+    return Config(preset="paper")
+
+
+def cpu() -> Config:
+    """The CPU default: the paper's networks with a schedule and tricks that fit a 2-core CPU.
+
+    Changes from :func:`paper`, one a line, each with its reason:
+
+    - ``training.envs = 8``, ``episode_length = 250``, ``episodes = 800``, ``initial_episodes =
+      64``: vectorised environments fill the replay at no cost, shorter episodes give more starts
+      and sticker events per step, and 800 episodes is the schedule that reached best from scratch
+      (docs/experiments.md#800-episodes-and-where-the-free-nats-clamp-the-kl).
+    - ``training.pretrain_updates = 4000``: the world model and the self-prior first learn from
+      the babbling episodes alone, so the actor never trains on a model that does not yet draw
+      the sticker (docs/experiments.md#2026-12-18-the-configs-docstrings-moved-here).
+    - ``rssm.proprioception_std = 0.05``: with unit variance the model places the hand too
+      coarsely for a 10 mm reach
+      (docs/experiments.md#the-deep-agent-experiments-and-what-they-measured).
+    - ``training.updates_per_episode = 5`` (40 per batch of 8), ``batch = 16``, ``length = 32``:
+      an update at the paper's B = 50, L = 50 is too slow on this CPU
+      (docs/experiments.md#2026-12-18-the-configs-docstrings-moved-here).
+    - ``actor_critic.start_states = 128``: imagination from a random quarter of the batch's
+      states, as the self-prior on every imagined state dominates an update's cost
+      (docs/experiments.md#2026-12-18-the-configs-docstrings-moved-here).
+    - ``actor_critic.lr = 1e-4`` (actor only; the utility keeps 1e-3): at 1e-3 the actor's mean
+      ran into the tanh's flat ends and every action stuck at a corner
+      (docs/experiments.md#2026-12-18-the-configs-docstrings-moved-here).
+    - ``actor_critic.inputs = "full"``: the deterministic state carries the sticker across
+      imagined steps, which the stochastic state alone forgets
+      (docs/experiments.md#2026-12-18-the-configs-docstrings-moved-here).
+    - ``training.sticker_attach = (0, 100)``: the sticker goes on at a random step, so the world
+      model sees stickers appear as well as persist
+      (docs/experiments.md#2026-12-18-the-configs-docstrings-moved-here).
+    - ``training.babbling_bias = (0, 0, -0.3)``: the babbling hand rests on the skin under its own
+      weight, so a pressed touch is familiar
+      (docs/experiments.md#2026-12-18-the-configs-docstrings-moved-here).
+    - ``rssm.kl_balance = 0.8`` (Dreamer-v2's KL balancing; Eq. 20's value, its gradient shared
+      1.6 : 0.4): imagination must not forget the sticker
+      (docs/experiments.md#the-deep-agent-experiments-and-what-they-measured).
+    - ``training.threads = 2``, ``training.compile = true``: the update on both cores, its heavy
+      pieces through ``torch.compile``, the same losses
+      (docs/experiments.md#2026-12-16-the-training-core-issue-17-where-the-time-went-and-what-a-retrain-moves).
+    - ``self_prior.episodes = "random"``: the familiar self stays the one of motor babbling, as
+      in the authors' later code
+      (docs/experiments.md#the-deep-agent-experiments-and-what-they-measured).
+    - ``training.checkpoint_every = 40``, ``eval_every = 80``: multiples of the 8 episodes
+      collected at once, so evaluations come at even intervals
+      (docs/experiments.md#2026-12-18-the-configs-docstrings-moved-here).
+
+    Measured and not adopted (a sharper tactile likelihood, two actor updates per world-model
+    update, the paper's sequence length):
+    docs/experiments.md#2026-12-18-the-configs-docstrings-moved-here and the sections it points to.
+    """
+    base = paper()
+    return dataclasses.replace(
+        base,
+        preset="cpu",
+        rssm=dataclasses.replace(base.rssm, proprioception_std=0.05, kl_balance=0.8),
+        self_prior=dataclasses.replace(base.self_prior, episodes="random"),
+        actor_critic=dataclasses.replace(
+            base.actor_critic, inputs="full", start_states=128, lr=1e-4
+        ),
+        training=dataclasses.replace(
+            base.training,
+            envs=8,
+            episode_length=250,
+            episodes=800,
+            initial_episodes=64,
+            pretrain_updates=4000,
+            updates_per_episode=5,
+            batch=16,
+            length=32,
+            sticker_attach=(0, 100),
+            babbling_bias=(0.0, 0.0, -0.3),
+            checkpoint_every=40,
+            eval_every=80,
+            threads=2,
+            compile=True,
+        ),
+    )
+
+
+def debug() -> Config:
+    """Tiny networks and schedule for tests: a run of a few updates in seconds.
+
+    Changes from :func:`cpu`: smaller networks, a horizon of 5, two environments of 40 steps,
+    six episodes, no pretraining, no periodic evaluation, one thread and no ``torch.compile``.
+    """
+    base = cpu()
+    return dataclasses.replace(
+        base,
+        preset="debug",
+        encoder=dataclasses.replace(base.encoder, mlp_hidden=16),
+        rssm=dataclasses.replace(base.rssm, deterministic=32, stochastic=8, hidden=32),
+        self_prior=dataclasses.replace(base.self_prior, transforms=1, hidden=16),
+        actor_critic=dataclasses.replace(
+            base.actor_critic, hidden=32, layers=2, horizon=5, start_states=32
+        ),
+        training=dataclasses.replace(
+            base.training,
+            envs=2,
+            episode_length=40,
+            episodes=6,
+            initial_episodes=2,
+            pretrain_updates=0,
+            updates_per_episode=1,
+            batch=4,
+            length=8,
+            replay_episodes=20,
+            checkpoint_every=2,
+            eval_every=0,
+            eval_episodes=1,
+            sticker_attach=(0, 10),
+            threads=1,
+            compile=False,
+        ),
+    )
+
+
+def privileged() -> Config:
+    """Pipeline validation: the ``cpu`` preset with the privileged distance cost instead of EFE.
+
+    Changes from :func:`cpu`, one a line, each with its reason:
+
+    - ``efe.self_prior = 0``, ``efe.privileged_reward = true``: the true distance replaces the
+      expected free energy, to test the learning pipeline, never as a result
+      (docs/experiments.md#the-deep-agent-experiments-and-what-they-measured).
+    - ``actor_critic.start_states = 0``: without the flow imagination is cheap, so every state of
+      the batch starts one (docs/experiments.md#2026-12-18-the-configs-docstrings-moved-here).
+    - ``training.sticker_fraction = 1``, ``episodes = 240``: every episode has a target, and a
+      working pipeline learns to reach within a short run
+      (docs/experiments.md#the-deep-agent-experiments-and-what-they-measured).
+    """
+    base = cpu()
+    return dataclasses.replace(
+        base,
+        preset="privileged",
+        efe=dataclasses.replace(base.efe, self_prior=0.0, privileged_reward=True),
+        actor_critic=dataclasses.replace(base.actor_critic, start_states=0),
+        training=dataclasses.replace(base.training, sticker_fraction=1.0, episodes=240),
+    )
+
+
+PRESETS: dict[str, Callable[[], Config]] = {
+    "paper": paper,
+    "cpu": cpu,
+    "debug": debug,
+    "privileged": privileged,
+}
+"""Every preset by name (``--preset NAME``)."""
+
+
+def preset(name: str) -> Config:
+    """A preset by name."""
+    if name not in PRESETS:
+        raise ValueError(f"unknown preset {name!r}; presets: {sorted(PRESETS)}")
+    return PRESETS[name]()

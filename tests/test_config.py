@@ -1,0 +1,130 @@
+"""The typed config: choices checked when a config is built, presets, and run directories."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import re
+import typing
+from pathlib import Path
+
+import pytest
+
+from selfprior_mj import config as configs
+from selfprior_mj.config import Config, apply_overrides, choices, preset, validate
+
+ROOT = Path(__file__).resolve().parents[1]
+
+SECTIONS = {f.name: f.default_factory for f in dataclasses.fields(Config) if f.name != "preset"}
+
+LITERAL_FIELDS = [
+    (section, f.name, choices(kind, f.name))
+    for section, kind in SECTIONS.items()
+    for f in dataclasses.fields(kind)
+    if choices(kind, f.name)
+]
+
+
+def test_every_field_with_a_fixed_set_of_values_is_a_literal() -> None:
+    assert {f"{s}.{name}": valid for s, name, valid in LITERAL_FIELDS} == {
+        "rssm.free_nats_over": ("step", "batch"),
+        "self_prior.episodes": ("all", "random"),
+        "self_prior.modalities": ("touch+proprioception", "touch", "proprioception"),
+        "self_prior.representation": ("likelihood", "decoded"),
+        "actor_critic.inputs": ("stochastic", "full"),
+        "actor_critic.gradient": ("dynamics", "reinforce"),
+        "training.babbling": ("uniform", "smooth"),
+    }
+
+
+@pytest.mark.parametrize(("section", "name", "valid"), LITERAL_FIELDS)
+def test_a_bad_choice_is_refused_when_the_config_is_built(section, name, valid) -> None:
+    message = f"{section}.{name} must be one of {', '.join(valid)}, not 'bogus'"
+    with pytest.raises(ValueError, match=re.escape(message)):
+        SECTIONS[section](**{name: "bogus"})
+    with pytest.raises(ValueError, match=re.escape(message)):  # an override rebuilds a section
+        apply_overrides(configs.debug(), [f"{section}.{name}=bogus"])
+    with pytest.raises(ValueError, match=re.escape(message)):  # so does a stored config.json
+        Config.from_dict({section: {name: "bogus"}})
+    for value in valid:
+        assert getattr(SECTIONS[section](**{name: value}), name) == value
+
+
+def test_the_module_tuples_are_the_literals_choices() -> None:
+    assert configs.MODALITIES == typing.get_args(configs.Modalities)
+    assert configs.REPRESENTATIONS == typing.get_args(configs.Representation)
+    assert configs.FREE_NATS_OVER == typing.get_args(configs.FreeNatsOver)
+
+
+def test_every_name_the_module_exported_before_the_split_is_still_there() -> None:
+    for name in [
+        "ActorCriticConfig",
+        "Config",
+        "EFEConfig",
+        "EncoderConfig",
+        "FREE_NATS_OVER",
+        "MODALITIES",
+        "PRESETS",
+        "REPRESENTATIONS",
+        "RSSMConfig",
+        "SelfPriorConfig",
+        "TrainingConfig",
+        "apply_overrides",
+        "cpu",
+        "debug",
+        "paper",
+        "preset",
+        "privileged",
+        "validate",
+    ]:
+        assert hasattr(configs, name), name
+    assert set(configs.__all__) <= set(dir(configs))
+
+
+@pytest.mark.parametrize("name", sorted(configs.PRESETS))
+def test_every_preset_builds_validates_and_round_trips(name) -> None:
+    config = preset(name)
+    assert config.preset == name
+    validate(config)
+    stored = json.loads(json.dumps(config.to_dict()))
+    loaded = Config.from_dict(stored)
+    assert loaded == config
+    assert json.dumps(loaded.to_dict(), sort_keys=True) == json.dumps(stored, sort_keys=True)
+    assert stored.keys() == config.to_dict().keys()
+    for section, kind in SECTIONS.items():
+        assert stored[section].keys() == {f.name for f in dataclasses.fields(kind)}
+
+
+def test_the_paper_preset_is_the_schemas_defaults() -> None:
+    assert configs.paper() == Config()
+
+
+def test_a_config_json_of_an_older_run_loads_with_the_defaults_of_fields_added_since() -> None:
+    stored = configs.cpu().to_dict()
+    del stored["rssm"]["free_nats_over"], stored["self_prior"]["representation"]
+    loaded = Config.from_dict(stored)
+    assert loaded.rssm.free_nats_over == "step" and loaded.self_prior.representation == (
+        "likelihood"
+    )
+    assert loaded.training.sticker_attach == (0, 100)  # JSON lists back to tuples
+
+
+def test_checks_across_fields_stay_with_validate() -> None:
+    # Built one override at a time, a config may pass through a state validate refuses.
+    config = apply_overrides(configs.cpu(), ["training.length=300", "training.episode_length=400"])
+    assert config.training.length == 300
+    with pytest.raises(ValueError, match="training.length must not exceed"):
+        validate(dataclasses.replace(config, training=configs.TrainingConfig(length=2000)))
+    with pytest.raises(ValueError, match="training.length must not exceed"):
+        apply_overrides(configs.cpu(), ["training.length=300"])
+
+
+def test_the_config_docstrings_links_lead_to_headings_of_docs_experiments() -> None:
+    text = (ROOT / "docs/experiments.md").read_text()
+    markdown = re.sub(r"^```.*?^```", "", text, flags=re.MULTILINE | re.DOTALL)
+    headings = re.findall(r"^#+ (.+)$", markdown, flags=re.MULTILINE)
+    anchors = {re.sub(r"[^\w\- ]", "", h.strip().lower()).replace(" ", "-") for h in headings}
+    sources = "".join(p.read_text() for p in (ROOT / "selfprior_mj/config").glob("*.py"))
+    links = re.findall(r"docs/experiments\.md#([\w\-]+)", sources)
+    assert links and set(links) <= anchors, sorted(set(links) - anchors)
+    assert "2026-12-18-the-configs-docstrings-moved-here" in links
