@@ -267,7 +267,7 @@ def _resume_with_train_py(run: Path) -> subprocess.CompletedProcess:
 
 
 def test_no_path_to_a_checkpoint_unpickles_code(tmp_path) -> None:
-    from selfprior_mj.sweep import grid
+    from selfprior_mj.sweep import trial
 
     run, marker = tmp_path / "run", tmp_path / "ran"
     train(apply_overrides(debug(), ["training.episodes=2"]), run, seed=0, progress=False)
@@ -275,7 +275,7 @@ def test_no_path_to_a_checkpoint_unpickles_code(tmp_path) -> None:
     for load in (
         lambda: loop.load_checkpoint(run),
         lambda: load_agent(run),
-        lambda: grid._progress(run),
+        lambda: trial._progress(run),
         lambda: train(debug(), run, resume=True, progress=False),
     ):
         with pytest.raises(CheckpointError, match="could run code"):

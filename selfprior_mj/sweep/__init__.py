@@ -9,16 +9,10 @@ from selfprior_mj.sweep.backends import (
     RayBackend,
     make_backend,
 )
-from selfprior_mj.sweep.grid import (
-    GridBusy,
-    GridResult,
-    GridSpec,
-    TrialResult,
-    parse_seeds,
-    run_grid,
-    run_trial,
-    trial_finished,
-)
+from selfprior_mj.sweep.grid import GridResult, run_grid
+from selfprior_mj.sweep.spec import GridSpec, parse_seeds
+from selfprior_mj.sweep.store import GridBusy
+from selfprior_mj.sweep.trial import TrialResult, run_trial, trial_finished
 
 __all__ = [
     "Backend",
