@@ -25,8 +25,8 @@ SOURCES = {
 }
 
 LAYERS = (
-    ("config", "seeds", "provenance", "run_dir"),
-    ("assets", "body"),
+    ("config", "seeds", "provenance", "serialise"),
+    ("run_dir", "assets", "body"),
     ("tasks", "render", "babbling"),
     ("encoder", "discrete"),
     ("world_model", "self_prior"),

@@ -20,6 +20,8 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
+from selfprior_mj.serialise import load_json, to_json, write_json
+
 __all__ = ["CHECKPOINT", "PREVIOUS", "RunDir"]
 
 CHECKPOINT = "checkpoint.pt"
@@ -97,12 +99,13 @@ class RunDir:
         return self
 
     def read_json(self, path: Path) -> dict:
-        return json.loads(path.read_text())
+        return load_json(path)
 
     def write_json(self, path: Path, value: dict) -> None:
-        path.write_text(json.dumps(value, indent=2) + "\n")
+        """Writes one of the run's JSON files (:func:`~selfprior_mj.serialise.write_json`)."""
+        write_json(path, value)
 
     def append_eval(self, record: dict) -> None:
         """Appends one periodic evaluation to ``eval.jsonl``."""
         with open(self.eval_log, "a") as f:
-            f.write(json.dumps(record) + "\n")
+            f.write(json.dumps(to_json(record)) + "\n")

@@ -9,16 +9,14 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 from selfprior_mj.discrete.experiment import ProtocolConfig, config_dict, run_protocol
 from selfprior_mj.discrete.figures import plot_behaviour, plot_self_prior
 from selfprior_mj.provenance import run_record
+from selfprior_mj.serialise import write_json, write_npz
 
 
 def _positive(value: str) -> int:
@@ -53,7 +51,7 @@ def main(argv: list[str] | None = None) -> int:
     elapsed = time.perf_counter() - start
 
     args.out.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(args.out / "trace.npz", **trace)
+    write_npz(args.out / "trace.npz", trace)
     metrics = {
         "probes": [dataclasses.asdict(p) for p in probes],
         "seed": args.seed,
@@ -61,7 +59,7 @@ def main(argv: list[str] | None = None) -> int:
         "run": record,
         "seconds": round(elapsed, 2),
     }
-    (args.out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+    write_json(args.out / "metrics.json", metrics)
     figures = []
     if not args.no_figures:
         world = config.world

@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-import json
-import math
 from pathlib import Path
 
 import numpy as np
@@ -14,23 +12,9 @@ import numpy as np
 from selfprior_mj.evaluation import figures
 from selfprior_mj.evaluation.protocol import INTERVALS, POLICIES, Episode, ProtocolResult
 from selfprior_mj.seeds import EVAL_SEED_BASE
+from selfprior_mj.serialise import write_json, write_npz
 
-__all__ = ["jsonable", "table", "write_outputs"]
-
-
-def jsonable(value: object) -> object:
-    """NaN and infinities become ``None``; numpy scalars and tuples plain JSON."""
-    if isinstance(value, dict):
-        return {str(k): jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [jsonable(v) for v in value]
-    if isinstance(value, (np.floating, float)):
-        return float(value) if math.isfinite(value) else None
-    if isinstance(value, np.integer):
-        return int(value)
-    if isinstance(value, np.bool_):
-        return bool(value)
-    return value
+__all__ = ["table", "write_outputs"]
 
 
 _CSV_COLUMNS = (
@@ -181,7 +165,7 @@ def write_outputs(result: ProtocolResult, out_dir: str | Path) -> dict[str, Path
         "episodes": [{"policy": e.policy, "run": e.run, **e.metrics} for e in result.episodes],
         "files": {key: path.name for key, path in paths.items()},
     }
-    paths["json"].write_text(json.dumps(jsonable(report), indent=2) + "\n")
+    write_json(paths["json"], report)
     with paths["csv"].open("w", newline="") as stream:
         writer = csv.DictWriter(stream, fieldnames=_CSV_COLUMNS)
         writer.writeheader()
@@ -190,7 +174,7 @@ def write_outputs(result: ProtocolResult, out_dir: str | Path) -> dict[str, Path
     arrays = {}
     for policy in POLICIES:
         arrays |= {f"{policy}_{k}": v for k, v in _stacked(result.of(policy)).items()}
-    np.savez_compressed(paths["traces"], **arrays)
+    write_npz(paths["traces"], arrays)
     figures.plot_tactile_strip(result, paths["fig8a"])
     figures.plot_efe(result, paths["fig8b"])
     figures.plot_removal_times(result, paths["removal_times"])

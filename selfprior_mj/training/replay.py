@@ -14,11 +14,12 @@ per-step evaluation quantities.
 from __future__ import annotations
 
 import collections
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from selfprior_mj.serialise import write_npz
 
 __all__ = ["Episode", "Replay"]
 
@@ -61,13 +62,7 @@ class Episode:
         }
         if self.privileged is not None:
             arrays["privileged"] = self.privileged
-        path = Path(path)
-        partial = path.with_name(f".{path.name}.partial.npz")
-        with open(partial, "wb") as f:  # on disk before the rename: a crash leaves no torn file
-            np.savez_compressed(f, **arrays)
-            f.flush()
-            os.fsync(f.fileno())
-        partial.replace(path)
+        write_npz(path, arrays)
 
     @classmethod
     def load(cls, path: str | Path) -> Episode:
