@@ -1,15 +1,20 @@
-"""Shared fixtures and helpers: the paper's body, and inverse kinematics to place its hand."""
+"""Shared fixtures and helpers: the paper's body, inverse kinematics to place its hand, and a
+fresh debug-preset agent with a tiny batch to update it on."""
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
 import pytest
+import torch
 
 import selfprior_mj  # noqa: F401  (chooses the GL backend before mujoco is imported)
 from selfprior_mj import tasks
 from selfprior_mj.body import InfantPhysics
+from selfprior_mj.config import Config, debug
+from selfprior_mj.training import SelfPriorAgent
 
 
 @pytest.fixture
@@ -49,3 +54,28 @@ def place_hand(physics: InfantPhysics, u: float, v: float, height: float) -> Non
     """Puts the hand over grid point ``(u, v)`` at ``height`` (m) above the skin."""
     shoulder, elbow = inverse_kinematics(physics, u, v)
     physics.set_joint_positions(np.array([shoulder, elbow, height]))
+
+
+@functools.cache
+def _sticker_reach():
+    return tasks.load("sticker_reach")
+
+
+def debug_agent(config: Config | None = None) -> SelfPriorAgent:
+    """A fresh agent for sticker_reach of ``config`` (the debug preset by default), its
+    initial weights seeded."""
+    torch.manual_seed(0)
+    env = _sticker_reach()
+    return SelfPriorAgent(config or debug(), env.observation_spec(), env.action_spec())
+
+
+def tiny_batch() -> dict[str, np.ndarray]:
+    """Two babbling sequences of 6 steps, one with a sticker."""
+    return {
+        "tactile": np.zeros((2, 6, 80, 30), np.float32),
+        "proprioception": np.zeros((2, 6, 3), np.float32),
+        "prev_action": np.zeros((2, 6, 3), np.float32),
+        "is_first": np.eye(6, dtype=bool)[[0, 0]],
+        "sticker": np.array([True, False]),
+        "random": np.array([True, True]),
+    }

@@ -1,10 +1,14 @@
-"""The training core: one filter step and one imagination, bit-for-bit reproducible runs (same
-seed; resumed after an interrupt or a kill; with periodic evaluation on, off or at another
-cadence), and checkpoints that are safe to load and survive a torn write."""
+"""Training (selfprior_mj.training, §4.2's schedule): collected episodes pair each observation
+with the action before it, replay keeps episodes apart, a tiny run trains, checkpoints and
+resumes, bit-for-bit reproducible runs (same seed; resumed after an interrupt or a kill; with
+periodic evaluation on, off or at another cadence), and checkpoints that are safe to load and
+survive a torn write."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import math
 import os
 import pickle
 import signal
@@ -17,11 +21,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from conftest import debug_agent
 
 from selfprior_mj import tasks
-from selfprior_mj.config import apply_overrides, debug
+from selfprior_mj.config import Config, apply_overrides, debug
 from selfprior_mj.evaluation import load_agent
-from selfprior_mj.training import SelfPriorAgent, loop, train
+from selfprior_mj.training import Episode, Replay, extend, loop, train
 from selfprior_mj.training.checkpoint import (
     CHECKPOINT,
     PREVIOUS,
@@ -29,10 +34,9 @@ from selfprior_mj.training.checkpoint import (
     read_checkpoint,
     write_checkpoint,
 )
-from selfprior_mj.world_model import imagine, open_loop
+from selfprior_mj.training.loop import EpisodePlan, collect, make_envs
 
 ROOT = Path(__file__).resolve().parents[1]
-ENV = tasks.load("sticker_reach")
 # Long enough for pretraining, several checkpoints and two periodic evaluations.
 SHORT = ["training.episodes=10", "training.pretrain_updates=3", "training.checkpoint_every=2"]
 
@@ -47,83 +51,180 @@ def _differing(a: Path, b: Path) -> list[str]:
     return [key for key in wa if not torch.equal(wa[key], wb[key])]
 
 
-# -- one filter step, one imagination ---------------------------------------------------------
+# -- collected episodes and replay -------------------------------------------------------------
 
 
-def test_acting_and_observe_share_one_filter_step(monkeypatch) -> None:
-    """``SelfPriorAgent.step`` (acting) and ``RSSM.observe`` (training) both filter through
-    ``RSSM.filter_step``, and agree on the first frame of an episode."""
-    torch.manual_seed(0)
-    agent = SelfPriorAgent(debug(), ENV.observation_spec(), ENV.action_spec())
-    rssm = agent.world_model.rssm
-    calls = []
-    step = rssm.filter_step
+def test_environments_of_a_run_resumed_late_get_valid_seeds() -> None:
+    """A run resumed at episode 640 asks for env seeds (seed + 7919 * 640) * 1000 + i > 2**32,
+    which dm_control's RandomState refuses (it crashed ``--resume`` past ~540 episodes)."""
+    config = apply_overrides(debug(), ["training.envs=2"])
+    envs = make_envs(config, seed=3 + 7919 * 640)
+    assert len(envs) == 2
+    for env in envs:
+        assert np.isfinite(env.reset().observation["proprioception"]).all()
 
-    def counting(*args, **kwargs):
-        calls.append(1)
-        return step(*args, **kwargs)
 
-    monkeypatch.setattr(rssm, "filter_step", counting)
-    tactile, proprio = torch.rand(2, 3, 80, 30), torch.rand(2, 3, 3) * 0.01
-    actions = torch.rand(2, 3, 3) * 2 - 1
-    first = torch.tensor([[True, False, False]] * 2)
-    with torch.no_grad():
-        embedding = agent.world_model.encoder(tactile, agent.normalise(proprio))
-        posterior, _ = rssm.observe(embedding, actions, first)
-    assert len(calls) == 3
-    _, state = agent.step(
-        agent.initial_state(2), actions[:, 0], tactile[:, 0], proprio[:, 0], first[:, 0]
+def test_collected_episodes_pair_each_observation_with_the_action_before_it() -> None:
+    config = apply_overrides(debug(), ["training.envs=1", "training.episode_length=12"])
+    agent = debug_agent(config)
+    envs = make_envs(config, seed=3)
+    (episode,), _ = collect(
+        agent, envs, [EpisodePlan("random", None)], config, np.random.default_rng(0)
     )
-    assert len(calls) == 4
-    torch.testing.assert_close(state.mean, posterior.mean[:, 0])
-    torch.testing.assert_close(state.h, posterior.h[:, 0])
-
-
-def test_imagination_of_an_open_loop_plan_is_the_prior_step_by_step() -> None:
-    torch.manual_seed(0)
-    agent = SelfPriorAgent(debug(), ENV.observation_spec(), ENV.action_spec())
-    rssm = agent.world_model.rssm
-    start = rssm.prior(rssm.initial(4), torch.zeros(4, 3))
-    plan = torch.rand(5, 3) * 2 - 1
-    torch.manual_seed(7)
-    rollout = imagine(rssm.prior, start, open_loop(plan), horizon=5)
-    torch.manual_seed(7)
-    state = start
-    for t in range(5):
-        state = rssm.prior(state, plan[t].expand(4, -1))
-        assert torch.equal(rollout.states.h[t + 1], state.h)
-        assert torch.equal(rollout.future.s[t], state.s)
-    assert rollout.actions.shape == (5, 4, 3) and rollout.log_probs is None
-
-
-def test_training_diagnostics_and_planning_all_imagine_through_one_rollout(monkeypatch) -> None:
-    """The actor-critic's update, the diagnostics' open-loop probes and the planner all call
-    ``world_model.imagine``."""
-    import selfprior_mj.training.agent as agent_module
-    from selfprior_mj.evaluation import diagnostics, planning
-
-    calls = []
-
-    def counting(*args, **kwargs):
-        calls.append(kwargs.get("horizon", args[3] if len(args) > 3 else None))
-        return imagine(*args, **kwargs)
-
-    for module in (agent_module, diagnostics, planning):
-        monkeypatch.setattr(module, "imagine", counting)
-    torch.manual_seed(0)
-    config = debug()
-    agent = SelfPriorAgent(config, ENV.observation_spec(), ENV.action_spec())
-    state = agent.initial_state(1)
-    agent._learn_behaviour_once(agent.initial_state(8), np.random.default_rng(0))
-    with torch.no_grad():
-        diagnostics._imagined_efe(agent, state, np.zeros((4, 3)), samples=2)
-        planning.plan_first_action(
-            agent.world_model.rssm.prior, lambda s: s.h.sum(-1), state, 3, sequences=4, horizon=3
+    assert len(episode) == 13  # o_0 .. o_12
+    np.testing.assert_array_equal(episode.prev_action[0], 0.0)
+    # Replay the recorded actions in a fresh copy of the env: o_t must follow from a_{t-1}.
+    env = make_envs(config, seed=3)[0]
+    env.task.attach_step = None
+    time_step = env.reset()
+    np.testing.assert_allclose(time_step.observation["proprioception"], episode.proprioception[0])
+    for t in range(1, len(episode)):
+        time_step = env.step(episode.prev_action[t])
+        np.testing.assert_allclose(
+            time_step.observation["proprioception"], episode.proprioception[t]
         )
-    assert calls == [config.actor_critic.horizon, 4, 3]
 
 
-# -- reproducible runs ----------------------------------------------------------------------
+def test_the_privileged_cost_is_the_distance_while_a_sticker_is_on_and_zero_without() -> None:
+    """Pipeline validation only: cm to the sticker once attached (step 4 here), 0 before."""
+    config = apply_overrides(
+        debug(),
+        ["training.envs=1", "training.episode_length=12", "efe.self_prior=0"]
+        + ["efe.privileged_reward=true"],
+    )
+    agent = debug_agent(config)
+    envs = make_envs(config, seed=3)
+    (episode,), _ = collect(
+        agent, envs, [EpisodePlan("random", 4)], config, np.random.default_rng(0)
+    )
+    np.testing.assert_array_equal(episode.privileged[:4], 0.0)
+    assert (episode.privileged[4:] > 0).all() and (episode.privileged[4:] < 20).all()
+
+
+def test_replay_sequences_stay_inside_episodes_and_keep_the_pairing() -> None:
+    replay, rng = Replay(capacity=3), np.random.default_rng(0)
+    for k in range(3):
+        T = 20 + k
+        marks = np.arange(T, dtype=np.float32) + 100 * k  # step index, per episode
+        replay.add(
+            Episode(
+                tactile=np.zeros((T, 80, 30), np.uint8),
+                proprioception=np.stack([marks] * 3, 1),
+                prev_action=np.stack([marks - 1] * 3, 1) * (marks > 100 * k)[:, None],
+                sticker=bool(k % 2),
+                policy="random",
+            )
+        )
+    batch = replay.sample(64, 8, rng)
+    p, a = batch["proprioception"][..., 0], batch["prev_action"][..., 0]
+    episode = (p // 100).astype(int)
+    assert (episode == episode[:, :1]).all()  # never crosses an episode
+    np.testing.assert_array_equal(np.diff(p, axis=1), 1.0)  # consecutive steps
+    step = p % 100
+    np.testing.assert_array_equal(a[step > 0], p[step > 0] - 1)  # a_{t-1} beside o_t
+    np.testing.assert_array_equal(batch["is_first"], step == 0)
+    np.testing.assert_array_equal(batch["sticker"], episode[:, 0] % 2 == 1)
+
+
+def test_replay_batches_say_which_sequences_come_from_babbling() -> None:
+    replay = Replay(capacity=4)
+    for k, policy in enumerate(["random", "agent"]):
+        replay.add(
+            Episode(
+                np.zeros((8, 80, 30), np.uint8),
+                np.full((8, 3), k, np.float32),
+                np.zeros((8, 3), np.float32),
+                sticker=False,
+                policy=policy,
+            )
+        )
+    batch = replay.sample(16, 4, np.random.default_rng(0))
+    np.testing.assert_array_equal(batch["random"], batch["proprioception"][:, 0, 0] == 0)
+
+
+# -- end to end, checkpoints, resume -----------------------------------------------------------
+
+
+def test_a_tiny_run_trains_checkpoints_and_resumes(tmp_path) -> None:
+    run = tmp_path / "run"
+    config = apply_overrides(debug(), ["training.episodes=4", "training.checkpoint_every=2"])
+    train(config, run, seed=0, progress=False)
+    saved = torch.load(run / "checkpoint.pt", weights_only=False)
+    assert saved["progress"]["episodes"] == 4 and saved["progress"]["updates"] == 2 * 2
+    recorded = json.loads((run / "run.json").read_text())
+    assert recorded["seed"] == 0 and "versions" in recorded and "git" in recorded
+    assert Config.from_dict(json.loads((run / "config.json").read_text())) == config
+    # Lengthen the finished run and resume it: the checkpoint's counters continue.
+    with pytest.raises(ValueError, match="trained 4 episodes"):
+        extend(run, 3)
+    assert extend(run, 6) == dataclasses.replace(
+        config, training=dataclasses.replace(config.training, episodes=6)
+    )
+    (extended,) = json.loads((run / "run.json").read_text())["extended"]
+    assert (extended["from"], extended["to"], extended["trained_then"]) == (4, 6, 4)
+    assert json.loads((run / "run.json").read_text())["seed"] == 0
+    train(config, run, resume=True, progress=False)
+    resumed = torch.load(run / "checkpoint.pt", weights_only=False)
+    assert resumed["progress"]["episodes"] == 6 and resumed["progress"]["updates"] == 6
+    assert len(list((run / "episodes").glob("*.npz"))) == 6
+    assert json.loads((run / "config.json").read_text())["training"]["episodes"] == 6
+    with pytest.raises(FileExistsError, match="resume"):
+        train(config, run, seed=0, progress=False)
+
+
+def test_checkpoint_round_trip_restores_every_network_and_the_policy(tmp_path) -> None:
+    run = tmp_path / "run"
+    train(apply_overrides(debug(), ["training.episodes=2"]), run, seed=1, progress=False)
+    agent = load_agent(run)
+    saved = torch.load(run / "checkpoint.pt", weights_only=False)["agent"]["networks"]
+    for key, value in agent.model.state_dict().items():
+        torch.testing.assert_close(value, saved[key])
+    env = tasks.load("sticker_reach", seed=0, attach_step=0)
+    time_step = env.reset()
+    action = agent.act(time_step)
+    assert action.shape == (3,) and np.all(np.abs(action) <= 1)
+    assert "self_prior" in agent.expected_free_energy and math.isfinite(
+        agent.expected_free_energy["total"]
+    )
+    again = load_agent(run)
+    np.testing.assert_allclose(again.act(time_step), action, rtol=1e-5)  # deterministic acting
+
+
+def test_a_non_finite_loss_stops_with_a_clear_message(tmp_path) -> None:
+    from selfprior_mj.training import NonFiniteLoss
+
+    run = tmp_path / "run"
+    train(apply_overrides(debug(), ["training.episodes=2"]), run, seed=0, progress=False)
+    checkpoint = torch.load(run / "checkpoint.pt", weights_only=False)
+    networks = checkpoint["agent"]["networks"]
+    networks["self_prior.var"].fill_(-1.0)  # the flow's standardisation turns NaN
+    torch.save(checkpoint, run / "checkpoint.pt")
+    data = json.loads((run / "config.json").read_text())
+    data["training"]["episodes"] = 4
+    (run / "config.json").write_text(json.dumps(data))
+    before = (run / "checkpoint.pt").read_bytes()
+    with pytest.raises(NonFiniteLoss, match="self_prior loss is nan.*checkpoint"):
+        train(debug(), run, resume=True, progress=False)
+    assert (run / "checkpoint.pt").read_bytes() == before
+
+
+def test_pretraining_updates_the_world_model_before_the_actor(tmp_path) -> None:
+    config = apply_overrides(debug(), ["training.episodes=4", "training.pretrain_updates=3"])
+    run = train(config, tmp_path / "run", seed=0, progress=False)
+    progress = torch.load(run / "checkpoint.pt", weights_only=False)["progress"]
+    assert progress["updates"] == 3 + 2  # pretraining, then one batch of 2 regular updates
+    agent = debug_agent(config)
+    rng = np.random.default_rng(0)
+    replay = Replay(4)
+    for path in sorted((run / "episodes").glob("*.npz")):
+        replay.add(Episode.load(path))
+    actor = [p.clone() for p in agent.actor.parameters()]
+    metrics = agent.update(replay.sample(2, 8, rng), rng, behaviour=False)
+    assert "loss/world_model" in metrics and "loss/actor" not in metrics
+    assert all(torch.equal(a, b) for a, b in zip(actor, agent.actor.parameters(), strict=True))
+
+
+# -- reproducible runs -------------------------------------------------------------------------
 
 
 @pytest.mark.parametrize("threads", [1, 2])
@@ -234,7 +335,7 @@ def test_periodic_evaluation_and_its_cadence_change_nothing_in_training(tmp_path
     assert _differing(tmp_path / "off", tmp_path / "every4") == []
 
 
-# -- safe checkpoints ---------------------------------------------------------------------------
+# -- safe checkpoints --------------------------------------------------------------------------
 
 
 class _Payload:

@@ -1,0 +1,85 @@
+"""The presets and command-line overrides (selfprior_mj.config): the paper preset is Table 3 row
+by row, and overrides parse or say what is valid."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from selfprior_mj.config import Config, apply_overrides, debug, paper, preset
+
+# -- the paper's sizes -------------------------------------------------------------------------
+
+
+def test_paper_preset_matches_table_3() -> None:
+    c = paper()
+    assert c.encoder.channels == (4, 8, 16, 16) and c.encoder.kernels == (4, 4, 4, 2)
+    assert (c.encoder.mlp_hidden, c.encoder.mlp_layers, c.encoder.embedding) == (32, 2, 64)
+    assert (c.rssm.deterministic, c.rssm.stochastic, c.rssm.hidden) == (200, 30, 200)
+    assert (c.rssm.free_nats, c.rssm.kl_scale, c.rssm.lr) == (3.0, 2.0, 1e-3)
+    assert (c.self_prior.transforms, c.self_prior.hidden, c.self_prior.sticker_fraction) == (
+        3,
+        64,
+        0.05,
+    )
+    a = c.actor_critic
+    assert (a.hidden, a.layers, a.lr, a.discount, a.lambda_, a.horizon) == (
+        200,
+        3,
+        1e-3,
+        0.99,
+        0.95,
+        15,
+    )
+    assert c.efe.action_entropy == 1e-4 and c.efe.self_prior == 1.0
+    assert c.efe.extrinsic == 0.0 and c.efe.information_gain == 0.0
+    t = c.training
+    assert (t.episode_length, t.initial_episodes, t.episodes, t.replay_episodes) == (
+        1000,
+        100,
+        2000,
+        450,
+    )
+    assert (t.updates_per_episode, t.batch, t.length, t.grad_clip) == (100, 50, 50, 100.0)
+    assert (t.exploration_noise, t.policy_fraction, t.sticker_fraction) == (0.3, 0.5, 0.5)
+
+
+# -- overrides ---------------------------------------------------------------------------------
+
+
+def test_overrides_parse_and_bad_ones_say_what_is_valid() -> None:
+    c = apply_overrides(
+        preset("cpu"),
+        [
+            "training.episodes=80",
+            "efe.information_gain=0.5",
+            "training.sticker_attach=(5, 9)",
+            "actor_critic.inputs=stochastic",
+        ],
+    )
+    assert c.training.episodes == 80 and c.efe.information_gain == 0.5
+    assert c.training.sticker_attach == (5, 9) and c.actor_critic.inputs == "stochastic"
+    assert Config.from_dict(json.loads(json.dumps(c.to_dict()))) == c
+    for bad, message in [
+        ("training.epsiodes=3", "fields"),
+        ("trainin.episodes=3", "sections"),
+        ("training.episodes=many", "bad value"),
+        ("episodes=3", "section"),
+        ("actor_critic.inputs=both", "inputs"),
+        ("training.length=5000", "length"),
+    ]:
+        with pytest.raises(ValueError, match=message):
+            apply_overrides(preset("cpu"), [bad])
+    with pytest.raises(ValueError, match="presets"):
+        preset("gpu")
+
+
+def test_unknown_self_prior_representation_says_what_is_valid() -> None:
+    with pytest.raises(ValueError, match="likelihood, decoded"):
+        apply_overrides(debug(), ["self_prior.representation=pixels"])
+
+
+def test_unknown_self_prior_modalities_say_what_is_valid() -> None:
+    with pytest.raises(ValueError, match="touch\\+proprioception, touch, proprioception"):
+        apply_overrides(debug(), ["self_prior.modalities=vision"])

@@ -1,0 +1,211 @@
+"""The RSSM world model (selfprior_mj.world_model, Eq. 13, Appendix A.2.2): shapes, episode
+boundaries, free nats, the likelihood's standard deviations, KL balance, and one filter step and
+one imagination shared by acting, training, diagnostics and planning."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+from conftest import debug_agent
+
+from selfprior_mj import tasks
+from selfprior_mj.config import apply_overrides, debug, paper
+from selfprior_mj.training import SelfPriorAgent
+from selfprior_mj.world_model import imagine, open_loop
+from selfprior_mj.world_model.rssm import free_nats
+
+ENV = tasks.load("sticker_reach")
+
+
+# -- shapes and episode boundaries -------------------------------------------------------------
+
+
+def test_world_model_and_imagination_shapes() -> None:
+    agent = debug_agent(dataclasses.replace(debug(), rssm=paper().rssm))
+    B, L = 3, 6
+    batch = {
+        "tactile": torch.rand(B, L, 80, 30),
+        "proprioception": torch.rand(B, L, 3),
+        "prev_action": torch.rand(B, L, 3),
+        "is_first": torch.zeros(B, L, dtype=torch.bool),
+    }
+    loss, terms, posterior = agent.world_model.loss(batch)
+    assert (
+        loss.shape == () and posterior.h.shape == (B, L, 200) and posterior.s.shape == (B, L, 30)
+    )
+    assert set(terms) == {"tactile_nll", "proprioception_nll", "kl"}
+
+
+def test_the_rssm_restarts_its_state_at_an_episode_start() -> None:
+    rssm = debug_agent().world_model.rssm
+    torch.manual_seed(1)
+    embeddings, actions = torch.randn(1, 6, 64), torch.randn(1, 6, 3)
+    first = torch.tensor([[True, False, False, True, False, False]])
+    torch.manual_seed(2)
+    joined, _ = rssm.observe(embeddings, actions, first)
+    torch.manual_seed(2)
+    alone, _ = rssm.observe(embeddings[:, 3:], actions[:, 3:], first[:, 3:])
+    # After the boundary the state does not depend on the first episode (only on noise draws,
+    # so compare the deterministic part of the first step after it).
+    h_after = rssm.prior(rssm.initial(1), torch.zeros(1, 3)).h
+    torch.testing.assert_close(joined.h[:, 3], h_after)
+    torch.testing.assert_close(alone.h[:, 0], h_after)
+
+
+# -- losses ------------------------------------------------------------------------------------
+
+
+def test_free_nats_stop_the_kl_gradient_below_three_nats() -> None:
+    agent = debug_agent()
+    wm = agent.world_model
+    batch = {
+        "tactile": torch.zeros(2, 4, 80, 30),
+        "proprioception": torch.zeros(2, 4, 3),
+        "prev_action": torch.zeros(2, 4, 3),
+        "is_first": torch.zeros(2, 4, dtype=torch.bool),
+    }
+    _, terms, _ = wm.loss(batch)
+    assert terms["kl"] < wm.config.free_nats  # a fresh model's KL is small
+    loss, _, _ = wm.loss(batch)
+    loss.backward()
+    grads = [p.grad for p in wm.rssm.prior_net.parameters()]
+    assert all(g is None or torch.count_nonzero(g) == 0 for g in grads)  # prior only meets the KL
+
+
+def test_free_nats_over_steps_or_over_the_batch_by_hand() -> None:
+    """Per step, a step under the free nats gets no gradient; over the batch, every step does
+    while the mean is above them (KL 1 and 5 nats, 2 free nats)."""
+    for over, value, grad in (("step", 3.5, [0.0, 0.5]), ("batch", 3.0, [0.5, 0.5])):
+        kl = torch.tensor([1.0, 5.0], requires_grad=True)
+        loss = free_nats(kl, 2.0, over)
+        loss.backward()
+        assert float(loss) == value
+        assert kl.grad.tolist() == grad
+    kl = torch.tensor([1.0, 2.0], requires_grad=True)
+    free_nats(kl, 2.0, "batch").backward()  # mean 1.5 < 2: no gradient at all
+    assert kl.grad.tolist() == [0.0, 0.0]
+
+
+def test_likelihood_standard_deviations_scale_each_modality_nll() -> None:
+    """Eq. 20's reconstruction term is a Gaussian NLL: halving a modality's std quadruples it."""
+    batch = {
+        "tactile": torch.rand(2, 4, 80, 30),
+        "proprioception": torch.rand(2, 4, 3) * 2 - 1,
+        "prev_action": torch.zeros(2, 4, 3),
+        "is_first": torch.zeros(2, 4, dtype=torch.bool),
+    }
+    nll = {}
+    for std in (1.0, 0.5):
+        config = apply_overrides(
+            debug(), [f"rssm.tactile_std={std}", f"rssm.proprioception_std={std}"]
+        )
+        torch.manual_seed(0)  # the same posterior samples for both
+        _, terms, _ = debug_agent(config).world_model.loss(batch)
+        nll[std] = terms
+    for name in ("tactile_nll", "proprioception_nll"):
+        assert nll[0.5][name].item() == pytest.approx(4 * nll[1.0][name].item(), rel=1e-4)
+
+
+@pytest.mark.parametrize("balance", [0.5, 0.8])
+def test_kl_balance_keeps_the_value_and_shares_the_gradient(balance) -> None:
+    from torch.distributions import kl_divergence
+
+    from selfprior_mj.world_model.rssm import LatentState, _balanced
+
+    leaves = [torch.randn(4, 3, requires_grad=True) for _ in range(4)]
+
+    def states():
+        pm, ps, qm, qs = leaves
+        post = LatentState(pm, pm, pm, nn_softplus(ps) + 0.1)
+        prior = LatentState(qm, qm, qm, nn_softplus(qs) + 0.1)
+        return post, prior, kl_divergence(post.distribution, prior.distribution).sum(-1)
+
+    nn_softplus = torch.nn.functional.softplus
+    post, prior, kl = states()
+    plain = torch.autograd.grad(kl.sum(), leaves)
+    post, prior, kl = states()
+    mixed = _balanced(post, prior, kl, balance)
+    torch.testing.assert_close(mixed, kl)
+    grads = torch.autograd.grad(mixed.sum(), leaves)
+    for g, p, side in zip(grads, plain, ["post", "post", "prior", "prior"], strict=True):
+        share = 2 * balance if side == "prior" else 2 * (1 - balance)
+        torch.testing.assert_close(g, share * p)
+
+
+# -- one filter step, one imagination ----------------------------------------------------------
+
+
+def test_acting_and_observe_share_one_filter_step(monkeypatch) -> None:
+    """``SelfPriorAgent.step`` (acting) and ``RSSM.observe`` (training) both filter through
+    ``RSSM.filter_step``, and agree on the first frame of an episode."""
+    torch.manual_seed(0)
+    agent = SelfPriorAgent(debug(), ENV.observation_spec(), ENV.action_spec())
+    rssm = agent.world_model.rssm
+    calls = []
+    step = rssm.filter_step
+
+    def counting(*args, **kwargs):
+        calls.append(1)
+        return step(*args, **kwargs)
+
+    monkeypatch.setattr(rssm, "filter_step", counting)
+    tactile, proprio = torch.rand(2, 3, 80, 30), torch.rand(2, 3, 3) * 0.01
+    actions = torch.rand(2, 3, 3) * 2 - 1
+    first = torch.tensor([[True, False, False]] * 2)
+    with torch.no_grad():
+        embedding = agent.world_model.encoder(tactile, agent.normalise(proprio))
+        posterior, _ = rssm.observe(embedding, actions, first)
+    assert len(calls) == 3
+    _, state = agent.step(
+        agent.initial_state(2), actions[:, 0], tactile[:, 0], proprio[:, 0], first[:, 0]
+    )
+    assert len(calls) == 4
+    torch.testing.assert_close(state.mean, posterior.mean[:, 0])
+    torch.testing.assert_close(state.h, posterior.h[:, 0])
+
+
+def test_imagination_of_an_open_loop_plan_is_the_prior_step_by_step() -> None:
+    torch.manual_seed(0)
+    agent = SelfPriorAgent(debug(), ENV.observation_spec(), ENV.action_spec())
+    rssm = agent.world_model.rssm
+    start = rssm.prior(rssm.initial(4), torch.zeros(4, 3))
+    plan = torch.rand(5, 3) * 2 - 1
+    torch.manual_seed(7)
+    rollout = imagine(rssm.prior, start, open_loop(plan), horizon=5)
+    torch.manual_seed(7)
+    state = start
+    for t in range(5):
+        state = rssm.prior(state, plan[t].expand(4, -1))
+        assert torch.equal(rollout.states.h[t + 1], state.h)
+        assert torch.equal(rollout.future.s[t], state.s)
+    assert rollout.actions.shape == (5, 4, 3) and rollout.log_probs is None
+
+
+def test_training_diagnostics_and_planning_all_imagine_through_one_rollout(monkeypatch) -> None:
+    """The actor-critic's update, the diagnostics' open-loop probes and the planner all call
+    ``world_model.imagine``."""
+    import selfprior_mj.training.agent as agent_module
+    from selfprior_mj.evaluation import diagnostics, planning
+
+    calls = []
+
+    def counting(*args, **kwargs):
+        calls.append(kwargs.get("horizon", args[3] if len(args) > 3 else None))
+        return imagine(*args, **kwargs)
+
+    for module in (agent_module, diagnostics, planning):
+        monkeypatch.setattr(module, "imagine", counting)
+    torch.manual_seed(0)
+    config = debug()
+    agent = SelfPriorAgent(config, ENV.observation_spec(), ENV.action_spec())
+    state = agent.initial_state(1)
+    agent._learn_behaviour_once(agent.initial_state(8), np.random.default_rng(0))
+    with torch.no_grad():
+        diagnostics._imagined_efe(agent, state, np.zeros((4, 3)), samples=2)
+        planning.plan_first_action(
+            agent.world_model.rssm.prior, lambda s: s.h.sum(-1), state, 3, sequences=4, horizon=3
+        )
+    assert calls == [config.actor_critic.horizon, 4, 3]
