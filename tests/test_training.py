@@ -26,7 +26,7 @@ from conftest import debug_agent
 from selfprior_mj import tasks
 from selfprior_mj.config import Config, apply_overrides, debug
 from selfprior_mj.evaluation import load_agent
-from selfprior_mj.training import Episode, Replay, extend, loop, train
+from selfprior_mj.training import Episode, Replay, SelfPriorAgent, extend, loop, train
 from selfprior_mj.training.checkpoint import (
     CHECKPOINT,
     PREVIOUS,
@@ -182,7 +182,16 @@ def test_checkpoint_round_trip_restores_every_network_and_the_policy(tmp_path) -
     env = tasks.load("sticker_reach", seed=0, attach_step=0)
     time_step = env.reset()
     action = agent.act(time_step)
-    assert action.shape == (3,) and np.all(np.abs(action) <= 1)
+    # load_agent acts with the mean action of q(a|s) at the posterior mean, on the run's own
+    # config and networks: an agent built from them by hand, filtering the same first frame,
+    # gives the same action (a bound on the action could not fail: the actor squashes by tanh).
+    config = Config.from_dict(json.loads((run / "config.json").read_text()))
+    by_hand = SelfPriorAgent(config, env.observation_spec(), env.action_spec())
+    by_hand.load_state_dict(saved)
+    expected, _ = by_hand.step_one(
+        by_hand.initial_state(1), torch.zeros(1, 3), time_step.observation, True
+    )
+    np.testing.assert_allclose(action, expected[0].numpy(), rtol=1e-5)
     assert "self_prior" in agent.expected_free_energy and math.isfinite(
         agent.expected_free_energy["total"]
     )
@@ -405,9 +414,11 @@ def test_a_torn_checkpoint_is_one_line_naming_the_file_and_the_previous_one_is_k
     message = done.stderr.strip()
     assert len(message.splitlines()) == 1 and "Traceback" not in message
     assert str(run / CHECKPOINT) in message and PREVIOUS in message
-    # What the message says to do works: the previous checkpoint resumes.
+    # What the message says to do works: the previous checkpoint resumes, and the run goes on
+    # from its 4 episodes to the configured 6.
     (run / CHECKPOINT).write_bytes((run / PREVIOUS).read_bytes())
-    assert read_checkpoint(run)["progress"]["episodes"] == 4
+    train(config, run, resume=True, progress=False)
+    assert read_checkpoint(run)["progress"]["episodes"] == 6
 
 
 def test_writing_a_checkpoint_leaves_no_partial_file_and_keeps_one_previous(tmp_path) -> None:
@@ -424,5 +435,9 @@ def test_the_checkpoint_holds_every_random_stream_as_plain_data(tmp_path) -> Non
     assert {"numpy_rng", "torch_rng", "env_rng", "agent", "progress"} <= checkpoint.keys()
     assert len(checkpoint["env_rng"]) == debug().training.envs
     envs = loop.make_envs(debug(), seed=0)
+    same = lambda a, b: torch.equal(a["keys"], b["keys"]) and a["pos"] == b["pos"]
+    # The run has moved its environments' streams on from the fresh ones of the same seed, so
+    # restoring them is seen: every stream is back where the checkpoint left it.
+    assert not all(map(same, loop.env_states(envs), checkpoint["env_rng"]))
     loop.set_env_states(envs, checkpoint["env_rng"])
-    assert loop.env_states(envs)[0]["pos"] == checkpoint["env_rng"][0]["pos"]
+    assert all(map(same, loop.env_states(envs), checkpoint["env_rng"]))
