@@ -30,10 +30,8 @@ def test_every_field_with_a_fixed_set_of_values_is_a_literal() -> None:
         "rssm.free_nats_over": ("step", "batch"),
         "self_prior.episodes": ("all", "random"),
         "self_prior.modalities": ("touch+proprioception", "touch", "proprioception"),
-        "self_prior.representation": ("likelihood", "decoded"),
         "actor_critic.inputs": ("stochastic", "full"),
         "actor_critic.gradient": ("dynamics", "reinforce"),
-        "training.babbling": ("uniform", "smooth"),
     }
 
 
@@ -52,7 +50,6 @@ def test_a_bad_choice_is_refused_when_the_config_is_built(section, name, valid) 
 
 def test_the_module_tuples_are_the_literals_choices() -> None:
     assert configs.MODALITIES == typing.get_args(configs.Modalities)
-    assert configs.REPRESENTATIONS == typing.get_args(configs.Representation)
     assert configs.FREE_NATS_OVER == typing.get_args(configs.FreeNatsOver)
 
 
@@ -65,7 +62,6 @@ def test_every_name_the_module_exported_before_the_split_is_still_there() -> Non
         "FREE_NATS_OVER",
         "MODALITIES",
         "PRESETS",
-        "REPRESENTATIONS",
         "RSSMConfig",
         "SelfPriorConfig",
         "TrainingConfig",
@@ -101,12 +97,24 @@ def test_the_paper_preset_is_the_schemas_defaults() -> None:
 
 def test_a_config_json_of_an_older_run_loads_with_the_defaults_of_fields_added_since() -> None:
     stored = configs.cpu().to_dict()
-    del stored["rssm"]["free_nats_over"], stored["self_prior"]["representation"]
+    del stored["rssm"]["free_nats_over"]
     loaded = Config.from_dict(stored)
-    assert loaded.rssm.free_nats_over == "step" and loaded.self_prior.representation == (
-        "likelihood"
-    )
+    assert loaded.rssm.free_nats_over == "step"
     assert loaded.training.sticker_attach == (0, 100)  # JSON lists back to tuples
+
+
+def test_a_config_json_with_a_removed_option_loads_only_where_it_held_the_kept_value() -> None:
+    """A run stored before an option was removed loads if it used the value the code kept, and
+    is refused, naming the option, if it used the one removed (this code cannot rebuild it)."""
+    stored = configs.cpu().to_dict()
+    stored["training"] |= {"babbling": "uniform", "babbling_rests": []}
+    stored["self_prior"]["representation"] = "likelihood"
+    assert Config.from_dict(stored) == configs.cpu()
+    stored["self_prior"]["representation"] = "decoded"
+    with pytest.raises(ValueError, match=r"self_prior.representation = 'decoded' was removed"):
+        Config.from_dict(stored)
+    with pytest.raises(ValueError, match="unknown field training.episodez"):
+        Config.from_dict({"training": {"episodez": 3}})
 
 
 def test_checks_across_fields_stay_with_validate() -> None:

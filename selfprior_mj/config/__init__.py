@@ -22,13 +22,11 @@ from selfprior_mj.config.schema import (
     ActorCriticConfig,
     ActorGradient,
     ActorInputs,
-    Babbling,
     Config,
     EFEConfig,
     EncoderConfig,
     FreeNatsOver,
     Modalities,
-    Representation,
     RSSMConfig,
     SelfPriorConfig,
     SelfPriorEpisodes,
@@ -38,8 +36,6 @@ from selfprior_mj.config.schema import (
 
 MODALITIES: tuple[str, ...] = typing.get_args(Modalities)
 """What a self-prior can see (``SelfPriorConfig.modalities``)."""
-REPRESENTATIONS: tuple[str, ...] = typing.get_args(Representation)
-"""Which embedding of what it sees it models (``SelfPriorConfig.representation``)."""
 FREE_NATS_OVER: tuple[str, ...] = typing.get_args(FreeNatsOver)
 """Where the free nats clamp the KL (``RSSMConfig.free_nats_over``)."""
 
@@ -47,18 +43,15 @@ __all__ = [
     "FREE_NATS_OVER",
     "MODALITIES",
     "PRESETS",
-    "REPRESENTATIONS",
     "ActorCriticConfig",
     "ActorGradient",
     "ActorInputs",
-    "Babbling",
     "Config",
     "EFEConfig",
     "EncoderConfig",
     "FreeNatsOver",
     "Modalities",
     "RSSMConfig",
-    "Representation",
     "SelfPriorConfig",
     "SelfPriorEpisodes",
     "TrainingConfig",

@@ -85,18 +85,6 @@ def validate(config: Config) -> None:
         (t.episodes >= t.initial_episodes >= 1, "need episodes >= initial_episodes >= 1"),
         (0 <= t.policy_fraction <= 1, "training.policy_fraction must lie in [0, 1]"),
         (0 <= t.sticker_fraction <= 1, "training.sticker_fraction must lie in [0, 1]"),
-        (
-            not t.babbling_rests
-            or (
-                len(t.babbling_rests) == 3
-                and 0 <= t.babbling_rests[0] <= 1
-                and 1 <= t.babbling_rests[1] <= t.babbling_rests[2]
-            ),
-            (
-                "training.babbling_rests is (probability in [0, 1], shortest >= 1, longest >= "
-                "shortest) steps, or empty"
-            ),
-        ),
         (t.envs >= 1 and t.batch >= 1 and t.length >= 2, "envs, batch >= 1 and length >= 2"),
         (ac.updates >= 1, "actor_critic.updates must be >= 1"),
         (0 < ac.discount <= 1 and 0 <= ac.lambda_ <= 1, "discount in (0, 1], lambda_ in [0, 1]"),

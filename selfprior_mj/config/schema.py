@@ -23,14 +23,12 @@ __all__ = [
     "ActorCriticConfig",
     "ActorGradient",
     "ActorInputs",
-    "Babbling",
     "Config",
     "EFEConfig",
     "EncoderConfig",
     "FreeNatsOver",
     "Modalities",
     "RSSMConfig",
-    "Representation",
     "SelfPriorConfig",
     "SelfPriorEpisodes",
     "TrainingConfig",
@@ -43,14 +41,10 @@ SelfPriorEpisodes = Literal["all", "random"]
 """Which replay episodes the self-prior learns from (``SelfPriorConfig.episodes``)."""
 Modalities = Literal["touch+proprioception", "touch", "proprioception"]
 """What a self-prior can see (``SelfPriorConfig.modalities``)."""
-Representation = Literal["likelihood", "decoded"]
-"""Which embedding of what it sees it models (``SelfPriorConfig.representation``)."""
 ActorInputs = Literal["stochastic", "full"]
 """What the actor and the utility see (``ActorCriticConfig.inputs``)."""
 ActorGradient = Literal["dynamics", "reinforce"]
 """How the actor learns (``ActorCriticConfig.gradient``)."""
-Babbling = Literal["uniform", "smooth"]
-"""Which motor babbling drives the random episodes (``TrainingConfig.babbling``)."""
 
 
 def choices(section: type, name: str) -> tuple[str, ...]:
@@ -174,15 +168,6 @@ class SelfPriorConfig:
     """What the self-prior sees (``WorldModel.self_prior_input``): ``touch+proprioception``, the
     likelihood's joint embedding (the paper's multimodal self-prior); ``touch`` or
     ``proprioception`` alone, for the ablation §4.2 argues but does not run."""
-    representation: Representation = "likelihood"
-    """Which embedding of the observation the flow models (``WorldModel.self_prior_input``):
-    ``likelihood``, :math:`\\hat o_t = \\mathrm{Linear}([h_t, s_t])`, the input of the decoders;
-    ``decoded``, the encoder's embedding of the decoded mean observation,
-    :math:`e(\\bar o_t)` with :math:`\\bar o_t = \\mathrm{dec}(\\hat o_t)`. Both are functions of the
-    latent state, so training (posterior states) and imagination (prior states) see one
-    function. ``likelihood`` also carries what the deterministic state remembers and the decoders
-    ignore (a sticker the hand now hides); ``decoded`` keeps only what the state predicts the
-    skin and joints feel. A single modality always goes through its decoded mean."""
 
     def __post_init__(self) -> None:
         _check_choices(self)
@@ -279,14 +264,8 @@ class TrainingConfig:
     """Share of episodes with a sticker (§4.2: half of the episodes)."""
     sticker_attach: tuple[int, int] = (0, 0)
     """Sticker episodes attach it at a step drawn uniformly from this range (inclusive)."""
-    babbling: Babbling = "uniform"
-    """Motor babbling: ``uniform`` (white noise, the paper's random actions) or ``smooth``
-    (temporally correlated)."""
     babbling_bias: tuple[float, ...] = ()
     """Per-action-dimension shift of uniform babbling (empty: none); see ``babbling.py``."""
-    babbling_rests: tuple[float, ...] = ()
-    """Rests of uniform babbling, ``(p, shortest, longest)``: with probability ``p`` per step
-    the babbler keeps still for ``shortest..longest`` steps (empty: never); see ``babbling.py``."""
     exploration_noise: float = 0.3
     """Gaussian noise added to the policy's actions (Table 3, "Exploration noise")."""
     replay_episodes: int = 450
@@ -338,14 +317,42 @@ class Config:
 
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> Config:
+        """The config a ``to_dict`` stored (a run's ``config.json``). Fields added since take
+        their defaults; a field removed since (:data:`REMOVED`) is dropped where it holds the
+        value the code now always uses, and refused where it does not, since this code cannot
+        rebuild that run."""
         sections = {}
         for f in dataclasses.fields(cls):
             if f.name == "preset":
                 continue
             section_type = type(getattr(cls(), f.name))
+            names = {g.name for g in dataclasses.fields(section_type)}
             section = {}
             for key, value in values.get(f.name, {}).items():
+                if key not in names:
+                    _check_removed(f.name, key, value)
+                    continue
                 default = getattr(section_type(), key)
                 section[key] = tuple(value) if isinstance(default, tuple) else value
             sections[f.name] = section_type(**section)
         return cls(**sections, preset=values.get("preset", "paper"))
+
+
+REMOVED: dict[tuple[str, str], Any] = {
+    ("training", "babbling"): "uniform",
+    ("training", "babbling_rests"): (),
+    ("self_prior", "representation"): "likelihood",
+}
+"""Fields measured, not adopted and removed (``docs/experiments.md#options-removed``), each with
+the value the code has used ever since."""
+
+
+def _check_removed(section: str, key: str, value: Any) -> None:
+    if (section, key) not in REMOVED:
+        raise ValueError(f"unknown field {section}.{key} in a stored config")
+    kept = REMOVED[section, key]
+    if (tuple(value) if isinstance(kept, tuple) else value) != kept:
+        raise ValueError(
+            f"{section}.{key} = {value!r} was removed (docs/experiments.md#options-removed); "
+            f"this code runs only {section}.{key} = {kept!r}"
+        )

@@ -10,8 +10,7 @@ Each term is a named component with a weight (``EFEConfig``); a weight of 0 skip
 computation. The action-entropy term belongs to the policy and is applied in the actor's loss.
 
 - ``self_prior``: :math:`-\log \tilde p_\xi(\hat o)` of the imagined state's embedded observation
-  (or of one modality's, ``SelfPriorConfig.modalities``; which embedding:
-  ``SelfPriorConfig.representation``).
+  (or of one modality's, ``SelfPriorConfig.modalities``).
 - ``extrinsic``: :math:`-\log \tilde p(o)` under a fixed :class:`PreferredPrior` the user passes,
   evaluated on the decoded observation means.
 - ``information_gain``: :math:`-D_{KL}[q(s | h, \hat o) \| p(s | h)]`, the posterior the model would
@@ -63,7 +62,6 @@ class ExpectedFreeEnergy:
         preferred_prior: PreferredPrior | None = None,
         privileged_head: torch.nn.Module | None = None,
         modalities: str = "touch+proprioception",
-        representation: str = "likelihood",
     ) -> None:
         if config.extrinsic > 0 and preferred_prior is None:
             raise ValueError("efe.extrinsic > 0 needs a preferred_prior (a fixed distribution)")
@@ -75,13 +73,12 @@ class ExpectedFreeEnergy:
         self.preferred_prior = preferred_prior
         self.privileged_head = privileged_head
         self.modalities = modalities
-        self.representation = representation
 
     def self_prior_input(self, state: LatentState) -> Tensor:
         """What the self-prior scores for ``state``: ``WorldModel.self_prior_input`` with the
-        run's ``modalities`` and ``representation``, the one definition that the flow's training
+        run's ``modalities``, the one definition that the flow's training
         data and every score of it share."""
-        return self.world_model.self_prior_input(state, self.modalities, self.representation)
+        return self.world_model.self_prior_input(state, self.modalities)
 
     def self_prior_log_prob(self, state: LatentState) -> Tensor:
         """:math:`\\log \\tilde p(\\hat o)` of ``state`` under the self-prior (Eq. 14's density)."""

@@ -596,8 +596,8 @@ def evaluate_runs(
 
 
 def babbling_of(training: TrainingConfig) -> tuple:
-    """What makes a run's babbler: the process, its bias and its rests."""
-    return (training.babbling, tuple(training.babbling_bias), tuple(training.babbling_rests))
+    """What makes a run's babbler: its bias (``training.babbling_bias``)."""
+    return tuple(training.babbling_bias)
 
 
 def score(make_policy: MakePolicy, config: ProtocolConfig | None = None) -> dict:

@@ -121,7 +121,6 @@ class SelfPriorAgent(nn.Module):
             preferred_prior,
             self.privileged_head,
             config.self_prior.modalities,
-            config.self_prior.representation,
         )
         self.register_buffer("return_scale", torch.tensor(1.0))
         wm_params = list(self.world_model.parameters())
@@ -154,12 +153,12 @@ class SelfPriorAgent(nn.Module):
 
     def self_prior_input(self, state: LatentState) -> Tensor:
         """What the self-prior scores for ``state`` (:meth:`ExpectedFreeEnergy.self_prior_input`:
-        this run's ``self_prior.modalities`` and ``representation``)."""
+        this run's ``self_prior.modalities``)."""
         return self.efe.self_prior_input(state)
 
     def self_prior_log_prob(self, state: LatentState) -> Tensor:
         """:math:`\\log \\tilde p(\\hat o)` of ``state`` under the self-prior (Eq. 14's density),
-        on the representation the flow is trained on: the EFE's own self-prior term, negated."""
+        on the input the flow is trained on: the EFE's own self-prior term, negated."""
         return self.efe.self_prior_log_prob(state)
 
     def initial_state(self, batch: int) -> LatentState:
