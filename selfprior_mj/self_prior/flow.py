@@ -13,9 +13,9 @@ is standardised by running statistics of the training data and softly bounded,
 :math:`x = 4.5 \tanh(z / 4.5)` with :math:`z = (\hat o - \mu) / \sigma`. The density is that of
 ``x``; rankings of observations and EFE differences are unaffected by the constant Jacobian of
 the affine part. The soft bound's Jacobian is not added, so a feature's surprise saturates
-beyond :math:`|z| \approx 4.5`; adding it (:math:`\sum \log \mathrm{sech}^2(z / 4.5)`) would
-widen the sticker gap of two trained ``cpu`` runs by only 0.8 and 3.6 nats (of 6 and 57; their
-sticker frames are not outliers feature by feature), so it is left out.
+beyond :math:`|z| \approx 4.5`; adding it (:math:`\sum \log \mathrm{sech}^2(z / 4.5)`) barely
+changes how trained runs rank sticker frames, which are not outliers feature by feature
+(``docs/experiments.md#figures-moved-out-of-code-comments``), so it is left out.
 
 **Data.** Frames from sticker episodes make up ``sticker_fraction`` (5%) of the training
 distribution, by importance weights on each batch's frames (§4.2).

@@ -429,9 +429,8 @@ def train(
                         for key, values in totals.items():
                             writer.add_scalar(key, float(np.mean(values)), done["updates"])
                         totals = {}
-                # The one-off pretraining (~20 min for cpu) is no episode's cost: restart the
-                # bar's clock so that its rate and ETA are the training's (it showed 32 s per
-                # episode and 3.5 h to go at episode 88 of 480, where 7.6 s and 50 min were true).
+                # The one-off pretraining is no episode's cost: restart the bar's clock so that
+                # its rate and ETA are the training's, not the pretraining's.
                 bar.unpause()
             elif done["episodes"] >= t.initial_episodes:
                 totals: dict[str, list[float]] = {}
