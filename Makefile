@@ -8,8 +8,9 @@ export VENV
 setup:
 	scripts/setup.sh
 
-# Train the cpu preset from scratch (runs/cpu-seed0), evaluate it (eval.json, evaluation/ with the
-# Fig. 8 figures) and render its video with the EFE trace into videos/. Run again, it resumes.
+# Train the cpu preset from scratch (runs/cpu-seed0), evaluate it (evaluation/ with the
+# protocol of Fig. 8: eval.json, table.md, figures) and render its video with the EFE trace into
+# videos/. Run again, it resumes.
 RUN_DIR ?= runs/cpu-seed0
 run: setup
 	if [ -f $(RUN_DIR)/checkpoint.pt ]; then $(PY) train.py --resume $(RUN_DIR); \

@@ -8,7 +8,7 @@ Architecture, one subpackage per stage of the paper's model:
 - :mod:`selfprior_mj.world_model`: the RSSM, trained by variational free energy (Eq. 20).
 - :mod:`selfprior_mj.self_prior`: the neural-spline-flow self-prior (Eq. 14).
 - :mod:`selfprior_mj.efe`: expected free energy terms (Eq. 6).
-- :mod:`selfprior_mj.actor_critic`: policy and utility on lambda-returns of EFE (Appendix A.3).
+- :mod:`selfprior_mj.actor_critic`: policy and utility on lambda-returns of EFE (Appendix A.2.3).
 - :mod:`selfprior_mj.training`: replay, the update, the headless loop, checkpoints.
 - :mod:`selfprior_mj.policy`: a trained agent as a policy of the task, and the controls.
 - :mod:`selfprior_mj.evaluation`: the reaching protocol of Fig. 8, its intervals and figures.

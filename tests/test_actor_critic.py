@@ -1,4 +1,4 @@
-"""The actor-critic (selfprior_mj.actor_critic, Appendix A.3): lambda-returns by hand, an actor
+"""The actor-critic (selfprior_mj.actor_critic, Appendix A.2.3): lambda-returns by hand, an actor
 that learns the answer of a world whose answer is known, and repeated behaviour updates."""
 
 from __future__ import annotations

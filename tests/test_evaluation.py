@@ -441,7 +441,7 @@ def test_runs_pool_into_the_protocols_outputs(trained_run, tmp_path) -> None:
 
 
 def test_sampled_actions_are_seeded_by_the_evaluation_seed(trained_run) -> None:
-    """Sampled evaluation (the policy samples q(a|s), Appendix A.3) is reproducible per seed,
+    """Sampled evaluation (the policy samples q(a|s), Appendix A.2.3) is reproducible per seed,
     differs from the mean action, and leaves torch's global random stream alone."""
     model = load_agent(trained_run).model
     mean = agent_policy(model)

@@ -1,4 +1,4 @@
-r"""Actor and utility networks and the lambda-return of Appendix A.3.
+r"""Actor and utility networks and the lambda-return of Appendix A.2.3.
 
 .. math::
     G^\lambda_t = \mathcal G(s_{t+1}) + \gamma \big((1 - \lambda)\, g(s_{t+1}) +

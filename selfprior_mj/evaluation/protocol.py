@@ -132,7 +132,7 @@ class ProtocolConfig:
         phantom: Also run each agent with a phantom sticker (see the module docstring).
         deterministic: The agent acts with its mean action (no exploration noise).
         sampled: Also run each agent sampling its actions from q(a|s), as it acts in training
-            (Appendix A.3: the policy network outputs a Gaussian "and samples from this
+            (Appendix A.2.3: the policy network outputs a Gaussian "and samples from this
             distribution"), as the policy ``sampled``; the samples are seeded by the
             evaluation seed.
         record_tactile: Keep every tactile frame (uint8, 2.4 kB a step) for Fig. 8a.

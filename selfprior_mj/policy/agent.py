@@ -1,7 +1,7 @@
 """A trained agent as a policy of the task: ``reset()``, ``act(time_step) -> action``.
 
 The agent filters each observation into its posterior state (Eq. 13) and acts with the policy
-network's action for it (Appendix A.3); :class:`Agent` also reports the expected free energy
+network's action for it (Appendix A.2.3); :class:`Agent` also reports the expected free energy
 (Eq. 6) of the state it is in, which the evaluation protocol records step by step (Fig. 8b).
 """
 
@@ -30,7 +30,7 @@ class Agent:
     for speed: the self-prior is most of the cost of a step).
 
     ``deterministic``: act with the mean action of q(a|s) from the posterior mean; otherwise
-    sample both, as the agent does in training (Appendix A.3: the policy network outputs
+    sample both, as the agent does in training (Appendix A.2.3: the policy network outputs
     Gaussian parameters "and samples from this distribution"). ``seed`` makes the samples
     reproducible: they come from the agent's own random stream, which ``reset()`` restarts, and
     leave torch's global one alone.

@@ -9,7 +9,7 @@ pipeline-validation preset), and the first action of the best is taken.
 If this planner reaches the sticker and the trained actor does not, the world model and the cost
 are good enough and the actor-critic is what fails; if the planner fails too, look at the model.
 It is a diagnostic for the experimenter, never the agent of the paper (whose policy is the
-amortised actor of Appendix A.3).
+amortised actor of Appendix A.2.3).
 """
 
 from __future__ import annotations

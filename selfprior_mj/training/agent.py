@@ -12,7 +12,7 @@ first being ``\label{equation_3}``; ``docs/equations.md`` maps each to its code)
    "random"`` only the sequences from babbling episodes.
 3. ``_imagine_returns``: one imagination (``world_model.imagine``) from posterior start states
    under the actor for H steps, the expected free energy of every imagined state (Eqs. 6-7) and
-   its lambda-returns (Eq. 21, Appendix A.3), with the world model, self-prior and slow utility
+   its lambda-returns (Eq. 21, Appendix A.2.3), with the world model, self-prior and slow utility
    frozen (their parameters get no gradient; the actions' gradient flows through them).
 4. ``_learn_behaviour_once``: the utility regresses the lambda-returns; the actor lowers them,
    normalised by their 5-95th percentile range (EMA), plus the action-entropy term: by
@@ -329,7 +329,7 @@ class SelfPriorAgent(nn.Module):
         the actor, the expected free energy of each state reached (``efe``: Eq. 6,
         ``\\label{eq:preferred_prior_decomposition_in_efe}``, with the self-prior as the
         preferred prior, Eq. 7, ``\\label{eq:efe_with_self_prior}``) and its
-        :math:`\\lambda`-returns :math:`G^\\lambda_t` (Eq. 21, Appendix A.3, unlabelled),
+        :math:`\\lambda`-returns :math:`G^\\lambda_t` (Eq. 21, Appendix A.2.3, unlabelled),
         bootstrapped by the slow utility. Returns ``(imagination, costs, terms, returns)``."""
         ac = self.config.actor_critic
         imagined = imagine(self.world_model.rssm.prior, start, self._actor_policy, ac.horizon)
@@ -349,7 +349,7 @@ class SelfPriorAgent(nn.Module):
     def _learn_behaviour_once(
         self, start: LatentState, rng: np.random.Generator
     ) -> dict[str, float]:
-        """Appendix A.3 (Eq. 21): the utility :math:`g_\\psi` regresses :math:`G^\\lambda_t`
+        """Appendix A.2.3 (Eq. 21): the utility :math:`g_\\psi` regresses :math:`G^\\lambda_t`
         and the actor :math:`q_\\theta` lowers it, with the action-entropy term of Eq. 4
         (``\\label{eq:efe}``). Only the actor learns from imagination: the models it imagines
         with are frozen (their parameters get no gradient; the actions' gradient flows through
