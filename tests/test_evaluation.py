@@ -326,7 +326,16 @@ def test_episodes_split_by_where_the_hand_was_when_the_sticker_appeared() -> Non
 def test_intervals_contain_their_point_estimates() -> None:
     low, high = wilson_interval(3, 10)
     assert low == pytest.approx(0.1078, abs=1e-4) and high == pytest.approx(0.6032, abs=1e-4)
-    assert wilson_interval(0, 8)[0] == 0.0 and wilson_interval(8, 8)[1] == 1.0
+    # Coverage: the 95% Wilson interval holds the true rate in about 95% of seeded binomial
+    # samples at the sizes the protocol uses (the Wald interval, a wrong formula here, covers
+    # p = 0.1 in 16 trials about 80% of the time).
+    rng = np.random.default_rng(0)
+    for p, n in ((0.3, 20), (0.1, 16), (0.85, 16)):
+        covered = [
+            wilson_interval(int(k), n)[0] <= p <= wilson_interval(int(k), n)[1]
+            for k in rng.binomial(n, p, 4000)
+        ]
+        assert 0.92 <= np.mean(covered) <= 0.99, (p, n)
     rng = np.random.default_rng(1)
     values = rng.exponential(30.0, 25)
     low, high = bootstrap_interval(values)

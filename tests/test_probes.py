@@ -82,7 +82,9 @@ def test_the_decoded_sticker_reads_the_sticker_taxels_only(monkeypatch) -> None:
         assert result["frames"] > 0 and result["intensity"] == pytest.approx(expected)
 
 
-def test_the_planner_acts_within_bounds_and_needs_a_cost_the_run_has() -> None:
+def test_the_planner_is_seeded_by_the_evaluation_seed_and_needs_a_cost_the_run_has() -> None:
+    """The planner's sequences come from a generator seeded by the evaluation seed: the same seed
+    plans the same actions, another seed others; a privileged cost needs the privileged run."""
     from selfprior_mj.probes.planning import mpc_policy
 
     config = preset("debug")
@@ -90,12 +92,21 @@ def test_the_planner_acts_within_bounds_and_needs_a_cost_the_run_has() -> None:
     model = SelfPriorAgent(config, env.observation_spec(), env.action_spec())
     with pytest.raises(ValueError, match="privileged preset"):
         mpc_policy(model, cost="privileged")
-    policy = mpc_policy(model, cost="self_prior", sequences=8, horizon=3)(env, 0)
-    time_step = env.reset()
-    for _ in range(3):
-        action = policy(time_step)
-        assert action.shape == (3,) and np.all(np.abs(action) <= 1.0)
-        time_step = env.step(action)
+    make = mpc_policy(model, cost="self_prior", sequences=8, horizon=3)
+
+    def actions(k: int) -> np.ndarray:
+        policy, time_step, out = make(env, k), env.reset(), []
+        for _ in range(3):
+            out.append(policy(time_step))
+            time_step = env.step(out[-1])
+        return np.array(out)
+
+    env = tasks.load("sticker_reach", seed=5)
+    first = actions(0)
+    env = tasks.load("sticker_reach", seed=5)
+    assert np.array_equal(first, actions(0))
+    env = tasks.load("sticker_reach", seed=5)
+    assert not np.allclose(first, actions(1))
     result = score(
         mpc_policy(model, sequences=4, horizon=2),
         ProtocolConfig(seeds=(0,), attach_step=2, episode_length=8, reach_window=6),
@@ -136,7 +147,7 @@ def test_the_scripted_reach_diagnostic_scores_every_phase() -> None:
     for key in ("before", "attached", "after", "after_never_attached"):
         assert np.isfinite(episode[key]), key
     assert np.isfinite(episode["imagined_reach"]) and np.isfinite(episode["imagined_still"])
-    assert result["reach_pays"] in (0.0, 1.0)
+    assert result["reach_pays"] == float(episode["imagined_reach"] < episode["imagined_still"])
 
 
 def test_the_distance_probe_holds_the_hand_where_asked_and_reads_the_actor() -> None:
