@@ -164,7 +164,8 @@ def rest_groups(points_mm: Sequence[Sequence[float]], radius_mm: float = 6.0) ->
 
 def home_spread_mm(points_mm: Sequence[Sequence[float]]) -> float:
     """Median distance (mm) of in-plane positions from their median position: how closely the
-    hand comes back to one place (uniform babbling ~33 mm at attachment on the 16 seeds)."""
+    hand comes back to one place (a trained actor that brings it home scores far below uniform
+    babbling)."""
     points = np.asarray(points_mm, dtype=float).reshape(-1, 2)
     if not len(points):
         return math.nan

@@ -148,7 +148,7 @@ def decoded_sticker(
     """Does the world model see the sticker? Over babbling episodes with a sticker, the median of
     the posterior's decoded touch on the taxels the sticker lights and the hand does not press
     (the truth there is 1; a model that ignores the sticker decodes ~0 and its self-prior cannot
-    see it: ``cpu`` seed 2 decoded 0.01 from pretraining on and never reached, seed 3 0.67)."""
+    see it)."""
     values: list[float] = []
     frames = _babbling_frames(model, task, seeds, episode_length, attach_step, babbling_bias)
     for env, state in frames:
