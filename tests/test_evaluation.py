@@ -153,7 +153,10 @@ def test_a_greedy_reacher_touches_when_an_independent_replay_says_and_removes_te
         assert m["efe_while_attached"] > 50.0
         efe = episode.trace.efe
         assert set(efe) == {"total", "self_prior"} and len(efe["total"]) == LENGTH + 1
-        assert np.isnan(efe["total"][-1]) and (efe["self_prior"][:-1] == 1.0).all()
+        # Aligned: the EFE after acting on observation t is the one scored at its distance.
+        distance = episode.trace.distance[:-1]
+        reported = np.where(np.isnan(distance), 50.0, 50.0 + 1e3 * distance)
+        assert np.isnan(efe["total"][-1]) and np.allclose(efe["total"][:-1], reported)
     assert all(e.trace.efe == {} for e in result.of("random"))
     summary = result.summary()
     assert summary["agent"]["removal_rate"]["rate"] == 1.0
