@@ -327,18 +327,15 @@ def test_a_run_killed_at_any_moment_and_resumed_ends_with_the_uninterrupted_weig
 
 
 def test_periodic_evaluation_and_its_cadence_change_nothing_in_training(tmp_path) -> None:
-    """The periodic evaluation of ``train.py`` (episodes, self-prior probes, imagination probes,
-    all of which sample) runs in its own random stream: on, off or at another cadence, the
-    weights are the same."""
-    sys.path.insert(0, str(ROOT))
-    try:
-        import train as main_job
-    finally:
-        sys.path.remove(str(ROOT))
+    """The periodic evaluation of ``selfprior-mj train --probes`` (episodes, self-prior probes,
+    imagination probes, all of which sample) runs in its own random stream: on, off or at
+    another cadence, the weights are the same."""
+    from selfprior_mj.cli.train import _periodic
+
     base = apply_overrides(debug(), [*SHORT, "training.episode_length=40"])
     for name, cadence in (("off", 0), ("every2", 2), ("every4", 4)):
         config = apply_overrides(base, [f"training.eval_every={cadence}"])
-        train(config, tmp_path / name, seed=5, progress=False, evaluate_fn=main_job._periodic_eval)
+        train(config, tmp_path / name, seed=5, progress=False, evaluate_fn=_periodic(probes=True))
     assert len((tmp_path / "every2" / "eval.jsonl").read_text().splitlines()) == 5
     assert _differing(tmp_path / "off", tmp_path / "every2") == []
     assert _differing(tmp_path / "off", tmp_path / "every4") == []
