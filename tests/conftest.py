@@ -61,12 +61,42 @@ def _sticker_reach():
     return tasks.load("sticker_reach")
 
 
-def debug_agent(config: Config | None = None) -> SelfPriorAgent:
+def debug_agent(config: Config | None = None, learned_cost=None) -> SelfPriorAgent:
     """A fresh agent for sticker_reach of ``config`` (the debug preset by default), its
-    initial weights seeded."""
+    initial weights seeded; ``learned_cost`` plugs a :class:`~selfprior_mj.efe.LearnedCost`."""
     torch.manual_seed(0)
     env = _sticker_reach()
-    return SelfPriorAgent(config or debug(), env.observation_spec(), env.action_spec())
+    return SelfPriorAgent(
+        config or debug(), env.observation_spec(), env.action_spec(), learned_cost=learned_cost
+    )
+
+
+class ToyCost(torch.nn.Module):
+    """A learned cost other than the privileged one, plugged in the same way: a linear head on
+    ``h`` regressing how many steps each environment has been collected for. It records whether
+    its parameters could learn each time it is asked for a cost (they must not in imagination).
+    """
+
+    name = "toy"
+    module_name = "toy_head"
+
+    def __init__(self, deterministic: int) -> None:
+        super().__init__()
+        self.head = torch.nn.Linear(deterministic, 1)
+        self.steps: int = 0
+        self.learning: list[bool] = []
+
+    def target(self, info) -> float:
+        assert "hand_to_sticker_distance" in info  # the task's info, as collection reads it
+        self.steps += 1
+        return float(self.steps - 1)
+
+    def cost(self, state) -> torch.Tensor:
+        self.learning.append(self.head.weight.requires_grad)
+        return self.head(state.h).squeeze(-1)
+
+    def loss(self, state, target: torch.Tensor) -> torch.Tensor:
+        return (self.cost(state) - target).abs().mean()
 
 
 def tiny_batch() -> dict[str, np.ndarray]:

@@ -37,8 +37,9 @@ def test_lambda_returns_match_a_hand_computation() -> None:
 
 class _KnownWorld:
     """A stand-in for the RSSM's prior: the first two features of ``h`` are a point that each
-    action moves by 0.1 a (clipped to [-1, 1]^2), the next two a fixed target; the cost (the
-    privileged head's slot) is 5 x their distance. The best action points at the target."""
+    action moves by 0.1 a (clipped to [-1, 1]^2), the next two a fixed target; the cost (a
+    learned cost's slot, :class:`_Distance`) is 5 x their distance. The best action points at
+    the target."""
 
     @staticmethod
     def prior(state, action):
@@ -60,8 +61,13 @@ class _KnownWorld:
 
 
 class _Distance(torch.nn.Module):
-    def forward(self, latent: torch.Tensor) -> torch.Tensor:
-        return 5 * (latent[..., 0:2] - latent[..., 2:4]).norm(dim=-1, keepdim=True)
+    """The known world's cost, plugged in as a learned cost (with nothing to learn)."""
+
+    name = "distance"
+    module_name = "distance"
+
+    def cost(self, state) -> torch.Tensor:
+        return 5 * (state.h[..., 0:2] - state.h[..., 2:4]).norm(dim=-1)
 
 
 @pytest.mark.parametrize(("gradient", "updates"), [("dynamics", 60), ("reinforce", 300)])
@@ -72,14 +78,12 @@ def test_the_actor_learns_to_approach_a_target_in_a_known_world(gradient, update
         debug(),
         [
             "efe.self_prior=0",
-            "efe.privileged_reward=true",
             f"actor_critic.gradient={gradient}",
             "actor_critic.start_states=0",
             "actor_critic.lr=1e-3",
         ],
     )
-    agent = debug_agent(config)
-    agent.privileged_head = agent.efe.privileged_head = _Distance()
+    agent = debug_agent(config, learned_cost=_Distance())
     agent.world_model.rssm.prior = _KnownWorld.prior
     generator, rng = torch.Generator().manual_seed(0), np.random.default_rng(0)
     for _ in range(updates):

@@ -8,6 +8,7 @@ import json
 import pytest
 
 from selfprior_mj.config import Config, apply_overrides, debug, paper, preset
+from selfprior_mj.efe import PrivilegedDistance, learned_cost_for
 
 # -- the paper's sizes -------------------------------------------------------------------------
 
@@ -43,6 +44,17 @@ def test_paper_preset_matches_table_3() -> None:
     )
     assert (t.updates_per_episode, t.batch, t.length, t.grad_clip) == (100, 50, 50, 100.0)
     assert (t.exploration_noise, t.policy_fraction, t.sticker_fraction) == (0.3, 0.5, 0.5)
+
+
+def test_only_the_privileged_preset_selects_a_learned_cost_and_drops_the_self_prior() -> None:
+    """Pipeline validation only: ``efe.privileged_reward`` selects the privileged distance as
+    the EFE's learned cost in place of the self-prior; every other preset has none, as the
+    paper's EFE has none."""
+    c = preset("privileged")
+    assert c.efe.privileged_reward and c.efe.self_prior == 0.0
+    assert isinstance(learned_cost_for(c.efe, 12), PrivilegedDistance)
+    for name in ("paper", "cpu", "debug"):
+        assert learned_cost_for(preset(name).efe, 12) is None
 
 
 # -- overrides ---------------------------------------------------------------------------------

@@ -88,8 +88,8 @@ def test_the_planner_acts_within_bounds_and_needs_a_cost_the_run_has() -> None:
     config = preset("debug")
     env = tasks.load("sticker_reach")
     model = SelfPriorAgent(config, env.observation_spec(), env.action_spec())
-    with pytest.raises(ValueError, match="privileged preset"):
-        mpc_policy(model, cost="privileged")
+    with pytest.raises(ValueError, match=r"one this run has, \['self_prior'\]"):
+        mpc_policy(model, cost="privileged")  # a run of the privileged preset has it
     policy = mpc_policy(model, cost="self_prior", sequences=8, horizon=3)(env, 0)
     time_step = env.reset()
     for _ in range(3):

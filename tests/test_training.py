@@ -21,11 +21,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from conftest import debug_agent
+from conftest import ToyCost, debug_agent
 
 from selfprior_mj import tasks
 from selfprior_mj.config import Config, apply_overrides, debug
 from selfprior_mj.policy import load_agent
+from selfprior_mj.serialise import write_npz
 from selfprior_mj.training import Episode, Replay, SelfPriorAgent, extend, loop, train
 from selfprior_mj.training.checkpoint import (
     CHECKPOINT,
@@ -97,8 +98,74 @@ def test_the_privileged_cost_is_the_distance_while_a_sticker_is_on_and_zero_with
     (episode,), _ = collect(
         agent, envs, [EpisodePlan("random", 4)], config, np.random.default_rng(0)
     )
-    np.testing.assert_array_equal(episode.privileged[:4], 0.0)
-    assert (episode.privileged[4:] > 0).all() and (episode.privileged[4:] < 20).all()
+    np.testing.assert_array_equal(episode.cost_target[:4], 0.0)
+    assert (episode.cost_target[4:] > 0).all() and (episode.cost_target[4:] < 20).all()
+
+
+def test_collection_records_what_a_plugged_learned_cost_reads_and_replay_carries_it() -> None:
+    """Collection asks the agent's learned cost, whichever it is, for each step's target from the
+    task's info; an agent without one records none."""
+    config = apply_overrides(debug(), ["training.envs=1", "training.episode_length=12"])
+    toy = ToyCost(config.rssm.deterministic)
+    envs = make_envs(config, seed=3)
+    plan = [EpisodePlan("random", 4)]
+    (episode,), _ = collect(
+        debug_agent(config, learned_cost=toy), envs, plan, config, np.random.default_rng(0)
+    )
+    np.testing.assert_array_equal(episode.cost_target, np.arange(13, dtype=np.float32))
+    (plain,), _ = collect(debug_agent(config), envs, plan, config, np.random.default_rng(0))
+    assert plain.cost_target is None
+    replay = Replay(capacity=2)
+    replay.add(episode)
+    batch = replay.sample(4, 5, np.random.default_rng(0))
+    assert batch["cost_target"].shape == (4, 5)
+    np.testing.assert_array_equal(np.diff(batch["cost_target"], axis=1), 1.0)  # step by step
+    replay.add(plain)  # a batch carries targets only when every sequence has them
+    assert "cost_target" not in replay.sample(16, 5, np.random.default_rng(0))
+
+
+def test_episodes_keep_the_cost_target_and_those_saved_as_privileged_still_load(tmp_path) -> None:
+    """``cost_target`` round-trips through ``Episode.save``; an episode written when the only
+    learned cost's target was saved as ``privileged`` loads with it as its ``cost_target``."""
+    T = 6
+    arrays = {
+        "tactile": np.zeros((T, 80, 30), np.uint8),
+        "proprioception": np.zeros((T, 3), np.float32),
+        "prev_action": np.zeros((T, 3), np.float32),
+        "sticker": np.array(True),
+        "policy": np.array("random"),
+    }
+    target = np.linspace(0, 5, T, dtype=np.float32)
+    write_npz(tmp_path / "old.npz", arrays | {"privileged": target})
+    old = Episode.load(tmp_path / "old.npz")
+    np.testing.assert_array_equal(old.cost_target, target)
+    old.save(tmp_path / "new.npz")
+    assert "cost_target" in np.load(tmp_path / "new.npz").files
+    np.testing.assert_array_equal(Episode.load(tmp_path / "new.npz").cost_target, target)
+    write_npz(tmp_path / "plain.npz", arrays)
+    assert Episode.load(tmp_path / "plain.npz").cost_target is None
+
+
+def test_the_privileged_head_keeps_its_checkpoint_names_and_trains_with_the_world_model(
+    tmp_path,
+) -> None:
+    """Pipeline validation only. The head's parameters are ``privileged_head.*`` in the agent's
+    state, as in every checkpoint written of it, and are in the world model's optimiser; a tiny
+    run of it trains, checkpoints and reloads."""
+    config = apply_overrides(
+        debug(), ["efe.self_prior=0", "efe.privileged_reward=true", "training.episodes=4"]
+    )
+    agent = debug_agent(config)
+    names = {"privileged_head.0.weight", "privileged_head.0.bias"}
+    names |= {"privileged_head.2.weight", "privileged_head.2.bias"}
+    assert {k for k in agent.state_dict() if "head" in k} == names
+    optimised = {id(p) for g in agent.optimisers["world_model"].param_groups for p in g["params"]}
+    assert {id(p) for p in agent.learned_cost.parameters()} <= optimised
+    run = train(config, tmp_path / "run", seed=0, progress=False)
+    assert names <= set(_weights(run))
+    _, loaded, _ = loop.load_checkpoint(run)
+    for key, value in _weights(run).items():
+        assert torch.equal(loaded.state_dict()[key], value)
 
 
 def test_replay_sequences_stay_inside_episodes_and_keep_the_pairing() -> None:

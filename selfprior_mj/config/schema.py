@@ -189,9 +189,10 @@ class EFEConfig:
     action_entropy: float = 1e-4
     """Entropy temperature of the policy (Table 3, "Entropy temperature")."""
     privileged_reward: bool = False
-    """Pipeline validation only: the cost is the true hand-sticker distance in cm while a sticker
-    is on, 0 without one (so removal ends the cost, as it ends the self-prior's surprise, and a
-    hand hiding the sticker does not look like "no sticker" to the learned head; see
+    """Pipeline validation only: selects the learned cost ``selfprior_mj.efe.PrivilegedDistance``
+    in the EFE, a head that regresses the true hand-sticker distance in cm while a sticker is on,
+    0 without one (so removal ends the cost, as it ends the self-prior's surprise, and a hand
+    hiding the sticker does not look like "no sticker" to the learned head; see
     ``docs/experiments.md#2026-12-18-the-configs-docstrings-moved-here``)."""
 
     def __post_init__(self) -> None:

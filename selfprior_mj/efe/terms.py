@@ -15,23 +15,25 @@ computation. The action-entropy term belongs to the policy and is applied in the
   evaluated on the decoded observation means.
 - ``information_gain``: :math:`-D_{KL}[q(s | h, \hat o) \| p(s | h)]`, the posterior the model would
   form from its own predicted observation against its prior.
-- ``privileged`` (pipeline validation only): a learned head's prediction of the true hand-sticker
-  distance in cm while a sticker is on (0 without one).
+- a :class:`LearnedCost`'s term, under its own name, weight 1: a cost the agent learns beside
+  its world model from a per-step target that collection reads from the task. The paper's EFE
+  has none; the one there is, ``privileged``, is pipeline validation only
+  (:mod:`selfprior_mj.efe.privileged`).
 """
 
 from __future__ import annotations
 
-from typing import Protocol
+from collections.abc import Iterator, Mapping
+from typing import Any, Protocol
 
-import torch
-from torch import Tensor
+from torch import Tensor, nn
 from torch.distributions import Normal, kl_divergence
 
 from selfprior_mj.config import EFEConfig
 from selfprior_mj.self_prior import SelfPrior
 from selfprior_mj.world_model import LatentState, WorldModel
 
-__all__ = ["ExpectedFreeEnergy", "PreferredPrior"]
+__all__ = ["ExpectedFreeEnergy", "LearnedCost", "PreferredPrior"]
 
 
 class PreferredPrior(Protocol):
@@ -43,6 +45,41 @@ class PreferredPrior(Protocol):
         ...
 
 
+class LearnedCost(Protocol):
+    """A cost learned beside the world model, which the EFE adds as a term of its own.
+
+    An ``nn.Module`` with three parts: what it reads from the task at each collected step
+    (:meth:`target`; the replay carries it as the episode's ``cost_target``), its loss on
+    posterior states against those targets (:meth:`loss`; the agent adds it to the world
+    model's and steps both with one optimiser, the states' gradients stopped, so the cost never
+    shapes the latent space), and its cost of an imagined state (:meth:`cost`; frozen in
+    imagination, as the world model is).
+    """
+
+    name: str
+    """The EFE term's name (and the planner's cost name); not one of the built-in terms'."""
+    module_name: str
+    """The name of its module in the agent, which its checkpoint keys begin with."""
+
+    def target(self, info: Mapping[str, Any]) -> float:
+        """The step's regression target from the task's ``info`` (``task.info(physics)``)."""
+        ...
+
+    def loss(self, state: LatentState, target: Tensor) -> Tensor:
+        """Scalar loss of posterior ``state`` ``(B, L)`` against ``target (B, L)``."""
+        ...
+
+    def cost(self, state: LatentState) -> Tensor:
+        """The cost of ``state``: shape of its batch dims."""
+        ...
+
+    def parameters(self, recurse: bool = True) -> Iterator[nn.Parameter]: ...
+
+
+_BUILT_IN = ("self_prior", "extrinsic", "information_gain")
+"""The EFE's own terms, in the order they are computed and summed."""
+
+
 class ExpectedFreeEnergy:
     """Computes the weighted EFE terms of imagined states.
 
@@ -51,7 +88,7 @@ class ExpectedFreeEnergy:
         world_model: For embedded and decoded observations and the posterior.
         self_prior: The learned density.
         preferred_prior: Required when ``config.extrinsic > 0``.
-        privileged_head: Required when ``config.privileged_reward``.
+        learned_cost: A :class:`LearnedCost` whose term is added (after the others), if any.
     """
 
     def __init__(
@@ -60,18 +97,18 @@ class ExpectedFreeEnergy:
         world_model: WorldModel,
         self_prior: SelfPrior,
         preferred_prior: PreferredPrior | None = None,
-        privileged_head: torch.nn.Module | None = None,
+        learned_cost: LearnedCost | None = None,
         modalities: str = "touch+proprioception",
     ) -> None:
         if config.extrinsic > 0 and preferred_prior is None:
             raise ValueError("efe.extrinsic > 0 needs a preferred_prior (a fixed distribution)")
-        if config.privileged_reward and privileged_head is None:
-            raise ValueError("efe.privileged_reward needs the privileged head")
+        if learned_cost is not None and learned_cost.name in _BUILT_IN:
+            raise ValueError(f"a learned cost cannot take a built-in term's name: {_BUILT_IN}")
         self.config = config
         self.world_model = world_model
         self.self_prior = self_prior
         self.preferred_prior = preferred_prior
-        self.privileged_head = privileged_head
+        self.learned_cost = learned_cost
         self.modalities = modalities
 
     def self_prior_input(self, state: LatentState) -> Tensor:
@@ -99,10 +136,8 @@ class ExpectedFreeEnergy:
             terms["information_gain"] = -kl_divergence(Normal(mean, std), state.distribution).sum(
                 -1
             )
-        if config.privileged_reward:
-            terms["privileged"] = self.privileged_head(torch.cat([state.h, state.s], -1)).squeeze(
-                -1
-            )
+        if self.learned_cost is not None:
+            terms[self.learned_cost.name] = self.learned_cost.cost(state)
         return terms
 
     def weights(self) -> dict[str, float]:
@@ -111,8 +146,7 @@ class ExpectedFreeEnergy:
             "self_prior": c.self_prior,
             "extrinsic": c.extrinsic,
             "information_gain": c.information_gain,
-            "privileged": 1.0 if c.privileged_reward else 0.0,
-        }
+        } | ({self.learned_cost.name: 1.0} if self.learned_cost is not None else {})
 
     def __call__(self, state: LatentState) -> tuple[Tensor, dict[str, Tensor]]:
         """Total weighted EFE and its terms."""

@@ -1,8 +1,8 @@
 """Train the actor and utility alone on a trained run's frozen world model and self-prior.
 
 A diagnostic that separates the actor-critic from everything else: the world model, the
-self-prior (or the privileged head) and the replay stay as the run left them; only the actor and
-the utility learn, on imagination from the replay's posterior states, exactly as in
+self-prior (or the run's learned cost) and the replay stay as the run left them; only the actor
+and the utility learn, on imagination from the replay's posterior states, exactly as in
 ``SelfPriorAgent.update`` step 3-4. Evaluated on the reaching protocol's seeds as it goes.
 Nothing is written to the run directory.
 

@@ -3,8 +3,8 @@ r"""Planning on the learned world model, without the actor: a pipeline diagnosti
 Random-shooting model-predictive control: from the agent's current posterior state, ``sequences``
 action sequences of ``horizon`` steps (half of them constant, half uniform at every step) are
 imagined with the prior's mean, each scored by the summed cost of the states it reaches (the
-self-prior's :math:`-\log \tilde p(\hat o)`, or the privileged distance head of the
-pipeline-validation preset), and the first action of the best is taken.
+self-prior's :math:`-\log \tilde p(\hat o)`, or the run's learned cost by its name, e.g. the
+pipeline-validation preset's ``privileged``), and the first action of the best is taken.
 
 If this planner reaches the sticker and the trained actor does not, the world model and the cost
 are good enough and the actor-critic is what fails; if the planner fails too, look at the model.
@@ -28,13 +28,15 @@ __all__ = ["mpc_policy", "plan_first_action"]
 
 
 def _cost_of(model: SelfPriorAgent, cost: str) -> Callable[[LatentState], Tensor]:
-    if cost == "privileged":
-        if model.privileged_head is None:
-            raise ValueError("cost='privileged' needs a run of the privileged preset")
-        return lambda s: model.privileged_head(torch.cat([s.h, s.s], -1)).squeeze(-1)
+    """The cost called ``cost``: ``self_prior``, or the name of the run's learned cost
+    (:class:`~selfprior_mj.efe.LearnedCost`)."""
+    learned = model.learned_cost
+    if learned is not None and cost == learned.name:
+        return learned.cost
     if cost == "self_prior":
         return lambda s: -model.self_prior_log_prob(s)
-    raise ValueError(f"cost must be 'privileged' or 'self_prior', got {cost!r}")
+    names = ["self_prior"] + ([learned.name] if learned is not None else [])
+    raise ValueError(f"cost must be one this run has, {names}, got {cost!r}")
 
 
 @torch.no_grad()

@@ -24,9 +24,12 @@ With ``training.compile`` the three heavy pieces (the world-model loss, the self
 the imagination with its returns) run through ``torch.compile``; the same code runs eagerly
 without it (for debugging, and wherever compilation is unavailable).
 
-Nothing but the agent's own observations enters 1-4. The only exception is the pipeline-
-validation preset (``efe.privileged_reward``), whose head regresses the true hand-sticker
-distance; it is a tool for finding pipeline bugs, never a result.
+Nothing but the agent's own observations enters 1-4. The only exception is a learned cost
+(:class:`~selfprior_mj.efe.LearnedCost`), whose per-step target comes from the task: the agent
+trains it in step 1 beside the world model, on the posterior states with their gradients
+stopped, freezes it in step 3 and the EFE adds its term. The paper's agent has none; the one a
+config can select (``efe.privileged_reward``, :mod:`selfprior_mj.efe.privileged`) is a tool for
+finding pipeline bugs, never a result.
 """
 
 from __future__ import annotations
@@ -41,7 +44,7 @@ from torch import Tensor, nn
 
 from selfprior_mj.actor_critic import Actor, Utility, lambda_returns
 from selfprior_mj.config import Config
-from selfprior_mj.efe import ExpectedFreeEnergy, PreferredPrior
+from selfprior_mj.efe import ExpectedFreeEnergy, LearnedCost, PreferredPrior, learned_cost_for
 from selfprior_mj.encoder import normalise_proprioception
 from selfprior_mj.self_prior import SelfPrior
 from selfprior_mj.world_model import Imagination, LatentState, WorldModel, imagine
@@ -77,6 +80,10 @@ class SelfPriorAgent(nn.Module):
         observation_spec: The task's observation spec (``proprioception``, ``tactile``).
         action_spec: The task's bounded action spec.
         preferred_prior: A fixed preferred distribution (used when ``efe.extrinsic > 0``).
+        learned_cost: A :class:`~selfprior_mj.efe.LearnedCost` (an ``nn.Module``) to learn and
+            add to the EFE; by default the one the config selects
+            (:func:`~selfprior_mj.efe.learned_cost_for`), if any. It is registered under its
+            ``module_name`` and is :attr:`learned_cost`.
     """
 
     def __init__(
@@ -85,6 +92,7 @@ class SelfPriorAgent(nn.Module):
         observation_spec: dict[str, specs.BoundedArray],
         action_spec: specs.BoundedArray,
         preferred_prior: PreferredPrior | None = None,
+        learned_cost: LearnedCost | None = None,
     ) -> None:
         super().__init__()
         self.config = config
@@ -108,24 +116,25 @@ class SelfPriorAgent(nn.Module):
         self.actor = Actor(features, self.n_actions, ac.hidden, ac.layers)
         self.utility = Utility(features, ac.hidden, ac.layers)
         self.utility_target = copy.deepcopy(self.utility).requires_grad_(False)
-        latent = config.rssm.deterministic + config.rssm.stochastic
-        self.privileged_head = (
-            nn.Sequential(nn.Linear(latent, 200), nn.ELU(), nn.Linear(200, 1))
-            if config.efe.privileged_reward
-            else None
-        )
+        if learned_cost is None:  # after the actor-critic, whose initial weights stay the same
+            latent = config.rssm.deterministic + config.rssm.stochastic
+            learned_cost = learned_cost_for(config.efe, latent)
+        self._learned_cost_name = None
+        if learned_cost is not None:
+            self.add_module(learned_cost.module_name, learned_cost)
+            self._learned_cost_name = learned_cost.module_name
         self.efe = ExpectedFreeEnergy(
             config.efe,
             self.world_model,
             self.self_prior,
             preferred_prior,
-            self.privileged_head,
+            learned_cost,
             config.self_prior.modalities,
         )
         self.register_buffer("return_scale", torch.tensor(1.0))
         wm_params = list(self.world_model.parameters())
-        if self.privileged_head is not None:
-            wm_params += list(self.privileged_head.parameters())
+        if learned_cost is not None:  # trained with the world model, by its optimiser
+            wm_params += list(learned_cost.parameters())
         self.optimisers = {
             "world_model": torch.optim.AdamW(wm_params, lr=config.rssm.lr),
             "self_prior": torch.optim.AdamW(self.self_prior.parameters(), lr=config.self_prior.lr),
@@ -142,6 +151,11 @@ class SelfPriorAgent(nn.Module):
         if config.training.compile:
             fast = {name: torch.compile(fn) for name, fn in fast.items()}
         self._fast = fast
+
+    @property
+    def learned_cost(self) -> LearnedCost | None:
+        """The learned cost the EFE adds (registered under its ``module_name``), if any."""
+        return self._modules[self._learned_cost_name] if self._learned_cost_name else None
 
     # -- observations -----------------------------------------------------------------------
 
@@ -249,12 +263,12 @@ class SelfPriorAgent(nn.Module):
         """Variational free energy, Eq. 20 (``\\label{eq:continuous_free_energy}``), on the
         batch (``WorldModel.loss``); returns the posterior states, detached."""
         loss, terms, posterior = self._fast["world_model_loss"](data)
-        if self.privileged_head is not None:
-            target = torch.as_tensor(batch["privileged"], device=loss.device)
-            latent = torch.cat([posterior.h, posterior.s], -1).detach()
-            head_loss = (self.privileged_head(latent).squeeze(-1) - target).square().mean()
-            loss = loss + head_loss
-            metrics["loss/privileged_head"] = head_loss.item()
+        cost = self.learned_cost
+        if cost is not None:  # its regression on the posterior states, which it does not shape
+            target = torch.as_tensor(batch["cost_target"], device=loss.device)
+            cost_loss = cost.loss(posterior.detach(), target)
+            loss = loss + cost_loss
+            metrics[f"loss/{cost.module_name}"] = cost_loss.item()
         params = [
             p for group in self.optimisers["world_model"].param_groups for p in group["params"]
         ]
@@ -358,8 +372,8 @@ class SelfPriorAgent(nn.Module):
         dynamics = ac.gradient == "dynamics"
         start = self._imagination_starts(start, rng)
         frozen = [self.world_model, self.self_prior, self.utility_target]
-        if self.privileged_head is not None:
-            frozen.append(self.privileged_head)
+        if self.learned_cost is not None:
+            frozen.append(self.learned_cost)
         with _frozen(frozen), torch.set_grad_enabled(dynamics):
             imagined, costs, terms, returns = self._fast["imagine_returns"](start)
         self._update_return_scale(returns)

@@ -21,8 +21,9 @@ probability ``sticker_fraction``; after each batch of ``envs`` episodes come
 self-prior first train alone on the initial episodes for that many updates.
 
 Evaluation-only quantities (where the hand is, the hand-sticker distance, removal) are logged
-for the experimenter under ``diagnostics/`` and never reach the agent, except in the privileged
-pipeline-validation preset.
+for the experimenter under ``diagnostics/`` and never reach the agent, except as the per-step
+target of a learned cost (:class:`~selfprior_mj.efe.LearnedCost`; the only one, the privileged
+distance, is pipeline validation only).
 """
 
 from __future__ import annotations
@@ -104,8 +105,9 @@ def collect(
     state = agent.initial_state(n)
     prev_action = torch.zeros(n, n_actions, device=device)
     is_first = torch.ones(n, dtype=torch.bool, device=device)
+    learned_cost = agent.learned_cost
     record = {
-        k: [[] for _ in range(n)] for k in ("tactile", "proprio", "prev_action", "privileged")
+        k: [[] for _ in range(n)] for k in ("tactile", "proprio", "prev_action", "cost_target")
     }
     diagnostics = [
         {"on_grid": 0, "height": 0.0, "distance": [], "removed_at": None} for _ in range(n)
@@ -124,9 +126,8 @@ def collect(
             record["prev_action"][i].append(prev_action[i].cpu().numpy().copy())
             info = env.task.info(env.physics)
             distance = info["hand_to_sticker_distance"]
-            # Pipeline validation only: the distance in cm while a sticker is on, else 0 (see
-            # EFEConfig.privileged_reward).
-            record["privileged"][i].append(0.0 if math.isnan(distance) else 100.0 * distance)
+            if learned_cost is not None:  # what the learned cost regresses, read from the task
+                record["cost_target"][i].append(learned_cost.target(info))
             diagnostics[i]["on_grid"] += info["hand_on_grid"]
             diagnostics[i]["height"] += info["hand_position"][2]
             if not math.isnan(distance):
@@ -165,8 +166,8 @@ def collect(
                 prev_action=np.stack(record["prev_action"][i]).astype(np.float32),
                 sticker=plan.attach_step is not None,
                 policy=plan.policy,
-                privileged=np.array(record["privileged"][i], dtype=np.float32)
-                if config.efe.privileged_reward
+                cost_target=np.array(record["cost_target"][i], dtype=np.float32)
+                if learned_cost is not None
                 else None,
             )
         )

@@ -8,7 +8,9 @@ multiples of 0.05, stored to within 0.002).
 
 Each episode carries its kind: ``sticker`` (whether the caregiver attached one) and ``policy``
 (``random`` or ``agent``): data-collection facts, as in the paper's replay grouping, not
-per-step evaluation quantities.
+per-step evaluation quantities. An episode collected for a learned cost
+(:class:`~selfprior_mj.efe.LearnedCost`) also holds its per-step target, ``cost_target``, which
+sampled batches carry when every sequence has one.
 """
 
 from __future__ import annotations
@@ -23,6 +25,9 @@ from selfprior_mj.serialise import write_npz
 
 __all__ = ["Episode", "Replay"]
 
+_COST_TARGET_NAMES = ("cost_target", "privileged")
+"""Names a learned cost's per-step target is read under; :meth:`Episode.save` writes the first."""
+
 
 @dataclass
 class Episode:
@@ -33,7 +38,7 @@ class Episode:
     prev_action: np.ndarray  # (T + 1, A) float32; row 0 is zeros
     sticker: bool
     policy: str
-    privileged: np.ndarray | None = None  # (T + 1,) float32, pipeline validation only
+    cost_target: np.ndarray | None = None  # (T + 1,) float32: the learned cost's target
 
     def __post_init__(self) -> None:
         n = len(self.tactile)
@@ -60,20 +65,24 @@ class Episode:
             "sticker": np.array(self.sticker),
             "policy": np.array(self.policy),
         }
-        if self.privileged is not None:
-            arrays["privileged"] = self.privileged
+        if self.cost_target is not None:
+            arrays["cost_target"] = self.cost_target
         write_npz(path, arrays)
 
     @classmethod
     def load(cls, path: str | Path) -> Episode:
+        """An episode :meth:`save` wrote. The learned cost's target is also read under the name
+        ``privileged``, which the privileged preset's episodes may carry it as, so that their
+        run directories still resume and load."""
         with np.load(path) as data:
+            target = next((data[k] for k in _COST_TARGET_NAMES if k in data.files), None)
             return cls(
                 tactile=data["tactile"],
                 proprioception=data["proprioception"],
                 prev_action=data["prev_action"],
                 sticker=bool(data["sticker"]),
                 policy=str(data["policy"]),
-                privileged=data["privileged"] if "privileged" in data.files else None,
+                cost_target=target,
             )
 
 
@@ -106,12 +115,13 @@ class Replay:
     def sample(self, batch: int, length: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
         """``batch`` sequences of ``length`` steps, each from one episode (uniform over episodes,
         then over start steps), with each sequence's episode kind: ``sticker`` and ``random``
-        (collected by babbling rather than by the policy)."""
+        (collected by babbling rather than by the policy), and ``cost_target`` ``(B, L)`` when
+        every sequence's episode has one."""
         usable = [e for e in self.episodes if len(e) >= length]
         if not usable:
             raise ValueError(f"no episode in replay has {length} steps")
         picks = rng.integers(len(usable), size=batch)
-        tactile, proprio, action, first, sticker, random, privileged = [], [], [], [], [], [], []
+        tactile, proprio, action, first, sticker, random, target = [], [], [], [], [], [], []
         for pick in picks:
             episode = usable[pick]
             start = int(rng.integers(len(episode) - length + 1))
@@ -124,8 +134,8 @@ class Replay:
             first.append(is_first)
             sticker.append(episode.sticker)
             random.append(episode.policy == "random")
-            if episode.privileged is not None:
-                privileged.append(episode.privileged[window])
+            if episode.cost_target is not None:
+                target.append(episode.cost_target[window])
         out = {
             "tactile": np.stack(tactile).astype(np.float32) / 255.0,
             "proprioception": np.stack(proprio),
@@ -134,6 +144,6 @@ class Replay:
             "sticker": np.array(sticker),
             "random": np.array(random),
         }
-        if len(privileged) == batch:
-            out["privileged"] = np.stack(privileged)
+        if len(target) == batch:
+            out["cost_target"] = np.stack(target)
         return out
