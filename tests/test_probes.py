@@ -90,8 +90,8 @@ def test_the_planner_is_seeded_by_the_evaluation_seed_and_needs_a_cost_the_run_h
     config = preset("debug")
     env = tasks.load("sticker_reach")
     model = SelfPriorAgent(config, env.observation_spec(), env.action_spec())
-    with pytest.raises(ValueError, match="privileged preset"):
-        mpc_policy(model, cost="privileged")
+    with pytest.raises(ValueError, match=r"one this run has, \['self_prior'\]"):
+        mpc_policy(model, cost="privileged")  # a run of the privileged preset has it
     make = mpc_policy(model, cost="self_prior", sequences=8, horizon=3)
 
     def actions(k: int) -> np.ndarray:
