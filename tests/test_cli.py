@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import imageio.v3 as iio
+import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -127,3 +128,14 @@ def test_actor_offline_trains_only_the_actor_and_utility(tmp_path, capsys) -> No
     assert "after      1 updates: reach" in capsys.readouterr().out
     assert main(["actor-offline", str(run), "--set", "rssm.lr=1", "--quiet"]) == 2
     assert "only actor_critic" in capsys.readouterr().err
+
+
+def test_the_discrete_command_hands_every_option_to_the_discrete_experiment(capsys) -> None:
+    from selfprior_mj.cli import main
+
+    with pytest.raises(SystemExit) as exit_:
+        main(["discrete", "--help"])
+    assert exit_.value.code == 0 and "--babbling-steps" in capsys.readouterr().out
+    with pytest.raises(SystemExit) as exit_:
+        main(["discrete", "--babbling-steps", "0"])
+    assert exit_.value.code == 2 and "positive integer" in capsys.readouterr().err

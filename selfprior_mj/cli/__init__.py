@@ -36,13 +36,6 @@ from selfprior_mj.render import backend
 __all__ = ["main"]
 
 
-def discrete(args: argparse.Namespace) -> int:
-    """The discrete experiment, with its own arguments (``selfprior-mj discrete --help``)."""
-    from selfprior_mj.discrete.__main__ import main as discrete_main
-
-    return discrete_main(args.arguments)
-
-
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="selfprior-mj", description=__doc__.splitlines()[0])
     commands = parser.add_subparsers(dest="command", required=True)
@@ -76,18 +69,22 @@ def _parser() -> argparse.ArgumentParser:
     )
     add_actor_offline_arguments(offline_parser)
     offline_parser.set_defaults(handler=actor_offline)
-    discrete_parser = commands.add_parser(
+    commands.add_parser(
         "discrete",
         help="the discrete experiment of §4.1 (its options: selfprior-mj discrete --help)",
         add_help=False,
     )
-    discrete_parser.add_argument("arguments", nargs=argparse.REMAINDER)
-    discrete_parser.set_defaults(handler=discrete)
+    # listed for --help only: main() hands "discrete ..." to the experiment's own parser
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``selfprior-mj`` command."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["discrete"]:  # its own parser takes every option, --help included
+        from selfprior_mj.discrete.__main__ import main as discrete_main
+
+        return discrete_main(argv[1:])
     args = _parser().parse_args(argv)
     try:
         return args.handler(args)
