@@ -21,7 +21,15 @@ from typing import IO, Any
 
 import numpy as np
 
-__all__ = ["load_json", "read_json", "to_json", "write_atomic", "write_json", "write_npz"]
+__all__ = [
+    "encode_json",
+    "load_json",
+    "read_json",
+    "to_json",
+    "write_atomic",
+    "write_json",
+    "write_npz",
+]
 
 
 def to_json(value: object) -> Any:
@@ -53,9 +61,14 @@ def write_atomic(path: str | Path, write: Callable[[IO[bytes]], object]) -> None
     os.replace(partial, path)
 
 
+def encode_json(value: object) -> bytes:
+    """``to_json(value)`` as indented UTF-8 JSON with a final newline."""
+    return (json.dumps(to_json(value), indent=2) + "\n").encode()
+
+
 def write_json(path: str | Path, value: object) -> None:
-    """Writes ``to_json(value)``, indented, atomically."""
-    encoded = (json.dumps(to_json(value), indent=2) + "\n").encode()
+    """Writes :func:`encode_json` of ``value``, atomically."""
+    encoded = encode_json(value)
     write_atomic(path, lambda stream: stream.write(encoded))
 
 

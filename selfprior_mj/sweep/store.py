@@ -26,7 +26,6 @@ when they are the same.
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 import socket
 from collections.abc import Sequence
@@ -38,7 +37,14 @@ import numpy as np
 from selfprior_mj import config as configs
 from selfprior_mj.evaluation.episode import EpisodeTrace
 from selfprior_mj.evaluation.protocol import Episode, ProtocolConfig, episode_metrics
-from selfprior_mj.serialise import load_json, read_json, to_json, write_json, write_npz
+from selfprior_mj.serialise import (
+    encode_json,
+    load_json,
+    read_json,
+    to_json,
+    write_json,
+    write_npz,
+)
 from selfprior_mj.sweep.spec import EPISODE_SETTINGS, GridSpec
 
 __all__ = [
@@ -201,7 +207,7 @@ class GridLock:
                     f"{self.path} if that command is gone"
                 ) from None
             with os.fdopen(fd, "wb") as stream:
-                stream.write((json.dumps(to_json(self.owner), indent=2) + "\n").encode())
+                stream.write(encode_json(self.owner))
             return self
         raise GridBusy(f"could not take {self.path}")
 
