@@ -20,7 +20,7 @@ from collections.abc import Callable
 
 from selfprior_mj.config.schema import Config
 
-__all__ = ["PRESETS", "cpu", "debug", "paper", "preset", "privileged"]
+__all__ = ["PRESETS", "arm5", "cpu", "debug", "paper", "preset", "privileged"]
 
 
 def paper() -> Config:
@@ -169,9 +169,30 @@ def privileged() -> Config:
     )
 
 
+def arm5() -> Config:
+    """:func:`cpu` on the 5-joint arm (``sticker_reach_arm5``), changing only what its larger
+    action space needs.
+
+    - ``training.task = "sticker_reach_arm5"``.
+    - ``training.babbling_bias = (0, -0.3, 0, 0, 0)``: the cpu preset's downward bias of the
+      hand, on the joint that lowers it here (the shoulder's elevation, the second action, in
+      place of the paper's ``hand_height``), so the babbling hand rests on the skin as in
+      :func:`cpu`.
+    """
+    base = cpu()
+    return dataclasses.replace(
+        base,
+        preset="arm5",
+        training=dataclasses.replace(
+            base.training, task="sticker_reach_arm5", babbling_bias=(0.0, -0.3, 0.0, 0.0, 0.0)
+        ),
+    )
+
+
 PRESETS: dict[str, Callable[[], Config]] = {
     "paper": paper,
     "cpu": cpu,
+    "arm5": arm5,
     "debug": debug,
     "privileged": privileged,
 }
