@@ -36,13 +36,14 @@ LAYERS = (
     ("policy",),
     ("evaluation",),
     ("probes",),
+    ("habituation",),
     ("sweep",),
     ("cli",),
     ("__main__",),
 )
 """Bottom to top: body and task, encoder, world model, self-prior, expected free energy,
-actor-critic, training, the trained agent as a policy, evaluation, research probes, grids, the
-command line."""
+actor-critic, training, the trained agent as a policy, evaluation, research probes, habituation
+(beyond the paper), grids, the command line."""
 
 
 def modules() -> dict[str, Path]:

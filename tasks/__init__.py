@@ -13,7 +13,7 @@ Registered tasks (``tasks.SUITE``), each a short factory that differs only in it
 
 Options (keyword arguments of :func:`load`) are those of
 :class:`~selfprior_mj.tasks.sticker_reach.StickerReach`: ``attach_step``, ``episode_length``,
-``workspace_margin``, ``removal_steps``, ``phantom``.
+``workspace_margin``, ``removal_steps``, ``phantom``, ``sticker_position``, ``reattach_after``.
 """
 
 from __future__ import annotations
@@ -82,7 +82,7 @@ def load(
         seed: Seed (or ``RandomState``) of all the task's randomness; the same seed gives
             identical episodes.
         options: Task options: ``attach_step``, ``episode_length``, ``workspace_margin``,
-            ``removal_steps``, ``phantom``.
+            ``removal_steps``, ``phantom``, ``sticker_position``, ``reattach_after``.
     """
     if name not in SUITE:
         raise KeyError(f"unknown task {name!r}; registered tasks: {sorted(SUITE)}")

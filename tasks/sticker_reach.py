@@ -52,6 +52,12 @@ class StickerReach(base.Task):
         removal_steps: Consecutive steps within reach that remove the sticker (10).
         phantom: Attach an invisible, unfelt sticker instead (an evaluation control; see the
             module docstring).
+        sticker_position: Where the caregiver attaches the sticker, ``(along, across)`` in
+            metres in grid coordinates (:meth:`attach_sticker`); ``None``: a random place fully
+            on the grid, drawn at each attachment.
+        reattach_after: Steps after each removal at which the caregiver attaches the sticker
+            again at the place it came off (the continuous analogue of §4.1's sticker that stays
+            at one place); ``None``: never.
         random: Seed or ``numpy.random.RandomState``; all of the task's randomness comes from it.
     """
 
@@ -62,6 +68,8 @@ class StickerReach(base.Task):
         workspace_margin: float = _WORKSPACE_MARGIN,
         removal_steps: int = _REMOVAL_STEPS,
         phantom: bool = False,
+        sticker_position: tuple[float, float] | None = None,
+        reattach_after: int | None = None,
         random: int | np.random.RandomState | None = None,
     ) -> None:
         if attach_step is not None and (not _is_int(attach_step) or attach_step < 0):
@@ -70,6 +78,17 @@ class StickerReach(base.Task):
             raise ValueError(f"episode_length must be an integer >= 1, got {episode_length!r}")
         if not _is_int(removal_steps) or removal_steps < 1:
             raise ValueError(f"removal_steps must be an integer >= 1, got {removal_steps!r}")
+        if reattach_after is not None and (not _is_int(reattach_after) or reattach_after < 1):
+            raise ValueError(
+                f"reattach_after must be None or an integer >= 1 step, got {reattach_after!r}"
+            )
+        if sticker_position is not None:
+            sticker_position = tuple(float(x) for x in sticker_position)
+            if len(sticker_position) != 2:
+                raise ValueError(
+                    "sticker_position must be (along, across) in metres, got "
+                    f"{len(sticker_position)} values"
+                )
         if not (isinstance(workspace_margin, (int, float)) and workspace_margin >= 0):
             raise ValueError(f"workspace_margin must be >= 0 metres, got {workspace_margin!r}")
         super().__init__(random=random)
@@ -78,7 +97,11 @@ class StickerReach(base.Task):
         self.workspace_margin = float(workspace_margin)
         self.removal_steps = int(removal_steps)
         self.phantom = bool(phantom)
+        self.sticker_position = sticker_position
+        self.reattach_after = reattach_after
         self._time = 0
+        self._place: tuple[float, float] | None = None
+        self._removed_at: int | None = None
         self._sticker_attached = False
         self._steps_in_contact = 0
         self._action_discarded = False
@@ -97,11 +120,14 @@ class StickerReach(base.Task):
                 f"no valid pose in {_MAX_POSE_DRAWS} draws: the hand's workspace does not come "
                 f"within {self.workspace_margin * 1e3:.1f} mm of the tactile grid"
             )
+        if self.sticker_position is not None:
+            self._check_on_grid(physics, *self.sticker_position)
         self._time = 0
         self._action_discarded = False
         self.detach_sticker(physics)
+        self._removed_at = None
         if self.attach_step == 0:
-            self.attach_sticker(physics)
+            self.attach_sticker(physics, self.sticker_position)
         # No delegation to base.Task.initialize_episode: it only recolours geoms by reward, by
         # calling after_step, which here would advance time.
 
@@ -135,8 +161,15 @@ class StickerReach(base.Task):
             self._steps_in_contact = self._steps_in_contact + 1 if within else 0
             if self._steps_in_contact >= self.removal_steps:
                 self.detach_sticker(physics)
+                self._removed_at = self._time
         if self.attach_step is not None and self._time == self.attach_step:
-            self.attach_sticker(physics)
+            self.attach_sticker(physics, self.sticker_position)
+        elif (
+            self.reattach_after is not None
+            and self._removed_at is not None
+            and self._time == self._removed_at + self.reattach_after
+        ):
+            self.attach_sticker(physics, self._place)
 
     # -- observation, reward, termination ---------------------------------------------------
 
@@ -189,15 +222,21 @@ class StickerReach(base.Task):
                 self.random.uniform(radius, grid.size[1] - radius),
             )
         u, v = (float(x) for x in position)
+        self._check_on_grid(physics, u, v)
+        physics.place_sticker(u, v, visible=not self.phantom)
+        self._place = (u, v)
+        self._sticker_attached = True
+        self._steps_in_contact = 0
+
+    @staticmethod
+    def _check_on_grid(physics: InfantPhysics, u: float, v: float) -> None:
+        grid, radius = physics.tactile_grid, physics.sticker_radius
         if not grid.contains(u, v, margin=radius):
             raise ValueError(
                 f"sticker at (along, across) = ({u:.4f}, {v:.4f}) m is not fully on the grid: "
                 f"its centre must lie in [{radius}, {grid.size[0] - radius:.4f}] x "
                 f"[{radius}, {grid.size[1] - radius:.4f}] m"
             )
-        physics.place_sticker(u, v, visible=not self.phantom)
-        self._sticker_attached = True
-        self._steps_in_contact = 0
 
     def detach_sticker(self, physics: InfantPhysics) -> None:
         """Removes the sticker (if any)."""

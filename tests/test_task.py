@@ -205,6 +205,51 @@ def test_leaving_the_sticker_restarts_the_count() -> None:
     assert not env.task.sticker_attached
 
 
+def test_the_caregiver_attaches_at_the_chosen_place_every_episode() -> None:
+    env = tasks.load("sticker_reach", seed=3, attach_step=5, sticker_position=(0.050, 0.020))
+    for _ in range(2):
+        env.reset()
+        for _ in range(5):
+            env.step(np.zeros(3))
+        assert env.task.sticker_attached
+        np.testing.assert_allclose(env.physics.sticker_position(), (0.050, 0.020))
+
+
+def test_a_chosen_place_off_the_grid_is_refused_at_reset() -> None:
+    env = tasks.load("sticker_reach", seed=0, attach_step=50, sticker_position=(0.001, 0.015))
+    with pytest.raises(ValueError, match="not fully on the grid"):
+        env.reset()
+    with pytest.raises(ValueError, match="along, across"):
+        tasks.load("sticker_reach", sticker_position=(0.05,))
+
+
+def test_the_caregiver_reattaches_at_the_same_place_after_removal() -> None:
+    """With ``reattach_after = 7`` the sticker is back, where it came off, 7 steps after the
+    removal, and comes off again after 10 more steps in reach."""
+    env = tasks.load("sticker_reach", seed=0, reattach_after=7)
+    env.reset()
+    place_hand(env.physics, 0.030, 0.015, 0.0)
+    env.task.attach_sticker(env.physics, position=(0.030, 0.015))
+    for _ in range(10):
+        env.step(np.zeros(3))
+    assert not env.task.sticker_attached
+    place_hand(env.physics, 0.060, 0.015, 0.020)  # away, so the count does not restart at once
+    for step in range(1, 8):
+        env.step(np.zeros(3))
+        assert env.task.sticker_attached == (step == 7), step
+    np.testing.assert_allclose(env.physics.sticker_position(), (0.030, 0.015))
+    place_hand(env.physics, 0.030, 0.015, 0.0)
+    for _ in range(10):
+        env.step(np.zeros(3))
+    assert not env.task.sticker_attached
+
+
+@pytest.mark.parametrize("value", [0, -3, 2.5])
+def test_a_bad_reattach_delay_is_refused(value) -> None:
+    with pytest.raises(ValueError, match="reattach_after"):
+        tasks.load("sticker_reach", reattach_after=value)
+
+
 # -- actions and the workspace -------------------------------------------------------------------
 
 

@@ -14,6 +14,9 @@ r"""The ``selfprior-mj`` command (also ``python -m selfprior_mj``).
   experiments): trains every model seed, evaluates each on the env seeds and pools one report,
   in parallel on this machine's cores or, with ``--backend ray``, on Ray
   (:mod:`selfprior_mj.sweep`). Finished trials are skipped, interrupted ones resumed.
+- ``selfprior-mj habituate RUN_DIR [RUN_DIR ...]``: beyond the paper: the habituation
+  protocol (a sticker that stays at one place while the self-prior learns in temporal order,
+  then a novel place) at one or more self-prior learning rates (:mod:`selfprior_mj.habituation`).
 - ``selfprior-mj discrete``: the discrete experiment of §4.1 (:mod:`selfprior_mj.discrete`).
 - ``selfprior-mj actor-offline RUN_DIR``: a probe: the actor-critic alone on a run's frozen
   models (:mod:`selfprior_mj.probes.offline`).
@@ -28,6 +31,7 @@ from collections.abc import Sequence
 from selfprior_mj.cli.doctor import doctor
 from selfprior_mj.cli.evaluate import add_evaluate_arguments, evaluate
 from selfprior_mj.cli.grid import add_grid_arguments, grid
+from selfprior_mj.cli.habituate import add_habituate_arguments, habituate
 from selfprior_mj.cli.probes import actor_offline, add_actor_offline_arguments
 from selfprior_mj.cli.train import add_train_arguments, train
 from selfprior_mj.cli.video import add_video_arguments, video
@@ -63,6 +67,12 @@ def _parser() -> argparse.ArgumentParser:
     )
     add_grid_arguments(grid_parser)
     grid_parser.set_defaults(handler=grid)
+    habituate_parser = commands.add_parser(
+        "habituate",
+        help="a sticker that stays at one place while the self-prior learns: habituation",
+    )
+    add_habituate_arguments(habituate_parser)
+    habituate_parser.set_defaults(handler=habituate)
     offline_parser = commands.add_parser(
         "actor-offline",
         help="train a fresh actor-critic on a run's frozen world model and self-prior",

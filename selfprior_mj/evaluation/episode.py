@@ -246,14 +246,17 @@ def evaluation_env(
     attach_step: int = 100,
     episode_length: int = 500,
     phantom: bool = False,
+    sticker_position: tuple[float, float] | None = None,
 ) -> dm_env.Environment:
     """The environment of evaluation seed ``k`` (:func:`~selfprior_mj.seeds.evaluation_env_seed`); with
     ``phantom`` the caregiver attaches an unfelt, invisible sticker at the same time and place
-    (:class:`~selfprior_mj.tasks.StickerReach`)."""
+    (:class:`~selfprior_mj.tasks.StickerReach`); ``sticker_position`` (``(along, across)`` in
+    metres in grid coordinates) fixes the place, which is otherwise random."""
     return tasks.load(
         task,
         seed=evaluation_env_seed(k),
         attach_step=attach_step,
         episode_length=episode_length,
         phantom=phantom,
+        sticker_position=sticker_position,
     )

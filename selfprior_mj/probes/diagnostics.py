@@ -40,6 +40,7 @@ from selfprior_mj.world_model import Imagination, LatentState, imagine, open_loo
 
 __all__ = [
     "FRAME_TYPES",
+    "babbling_states",
     "decoded_sticker",
     "efe_of_scripted_reach",
     "self_prior_by_distance",
@@ -97,12 +98,16 @@ def _babbling_frames(
     episode_length: int,
     attach_step: int,
     babbling_bias: tuple[float, ...] | None,
+    sticker_position: tuple[float, float] | None = None,
 ):
     """Yields ``(env, posterior state)`` for every frame of biased-babbling episodes on the
-    evaluation seeds, the sticker attached at ``attach_step`` (the agent's policy is not used)."""
+    evaluation seeds, the sticker attached at ``attach_step`` (at ``sticker_position``, or at
+    random) (the agent's policy is not used)."""
     model.eval()
     for k in seeds:
-        env = evaluation_env(task, k, attach_step, episode_length)
+        env = evaluation_env(
+            task, k, attach_step, episode_length, sticker_position=sticker_position
+        )
         babble = UniformBabbling(env.action_spec(), EVAL_SEED_BASE + k, babbling_bias or None)
         time_step = env.reset()
         posterior = _Posterior(model)
@@ -113,6 +118,28 @@ def _babbling_frames(
             action = babble(time_step)
             posterior.acted(action)
             time_step = env.step(action)
+
+
+@torch.no_grad()
+def babbling_states(
+    model: SelfPriorAgent,
+    task: str = "sticker_reach",
+    seeds: range | list[int] = range(4),
+    episode_length: int = 250,
+    attach_step: int | None = 0,
+    babbling_bias: tuple[float, ...] | None = None,
+    sticker_position: tuple[float, float] | None = None,
+) -> dict[str, LatentState]:
+    """The posterior states of biased-babbling episodes, ``(N, ...)`` per frame type of
+    :data:`FRAME_TYPES` (types with no frame are left out): fixed sets of the model's own
+    sensations to score a changing self-prior on (:mod:`selfprior_mj.habituation`)."""
+    found: dict[str, list[LatentState]] = {}
+    frames = _babbling_frames(
+        model, task, seeds, episode_length, attach_step, babbling_bias, sticker_position
+    )
+    for env, state in frames:
+        found.setdefault(_frame_type(env), []).append(state)
+    return {name: LatentState.stack(v, 0).flatten() for name, v in found.items()}
 
 
 @torch.no_grad()

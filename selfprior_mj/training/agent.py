@@ -295,17 +295,25 @@ class SelfPriorAgent(nn.Module):
         with torch.no_grad():
             embedded = self.self_prior_input(posterior)
         on = torch.as_tensor(sticker, device=embedded.device)[:, None].expand(embedded.shape[:2])
-        weights = self._sticker_weights(on.float())
-        self.self_prior.update_statistics(embedded, weights)
-        loss, log_prob = self._fast["self_prior_loss"](embedded, weights)
-        metrics["grad_norm/self_prior"] = self._optimise(
-            "self_prior", loss, list(self.self_prior.parameters())
+        loss, log_prob, metrics["grad_norm/self_prior"] = self.fit_self_prior(
+            embedded, self._sticker_weights(on.float())
         )
-        metrics["loss/self_prior"] = loss.item()
+        metrics["loss/self_prior"] = loss
         if bool(on.any()):
             metrics["self_prior/log_prob_sticker_episodes"] = float(log_prob[on].mean())
         if bool((~on).any()):
             metrics["self_prior/log_prob_clean_episodes"] = float(log_prob[~on].mean())
+
+    def fit_self_prior(self, embedded: Tensor, weights: Tensor) -> tuple[float, Tensor, float]:
+        """One gradient step of Eq. 14 on the self-prior inputs ``embedded`` (``(..., features)``,
+        detached) with per-row ``weights``, at the self-prior optimiser's learning rate; returns
+        the loss, the per-row log-densities before the step and the gradient norm. The one step
+        that both the training's replay and the online learner of
+        :mod:`selfprior_mj.habituation` take."""
+        self.self_prior.update_statistics(embedded, weights)
+        loss, log_prob = self._fast["self_prior_loss"](embedded, weights)
+        norm = self._optimise("self_prior", loss, list(self.self_prior.parameters()))
+        return loss.item(), log_prob, norm
 
     def _sticker_weights(self, sticker: Tensor) -> Tensor:
         """Importance weights that give sticker-episode frames ``sticker_fraction`` of the

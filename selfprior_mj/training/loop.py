@@ -277,13 +277,20 @@ def extend(run_dir: str | Path, episodes: int) -> Config:
 
 
 def load_checkpoint(
-    run_dir: str | Path, preferred_prior: PreferredPrior | None = None
+    run_dir: str | Path,
+    preferred_prior: PreferredPrior | None = None,
+    compile: bool | None = None,
 ) -> tuple[Config, SelfPriorAgent, dict]:
     """The run's config, its agent (networks and optimisers restored) and the checkpoint
-    (read with ``weights_only``: see ``training.checkpoint``)."""
+    (read with ``weights_only``: see ``training.checkpoint``); ``compile`` overrides the run's
+    ``training.compile`` (the same losses, eager or through ``torch.compile``)."""
     run = RunDir(run_dir)
     run.require_checkpoint()
     config = Config.from_dict(run.read_json(run.config))
+    if compile is not None:
+        config = dataclasses.replace(
+            config, training=dataclasses.replace(config.training, compile=compile)
+        )
     env = tasks.load(config.training.task)
     agent = SelfPriorAgent(config, env.observation_spec(), env.action_spec(), preferred_prior)
     checkpoint = read_checkpoint(run_dir)

@@ -1,0 +1,259 @@
+r"""Figures and the table of the habituation protocol (:mod:`selfprior_mj.habituation.protocol`),
+in the manner of the paper's Figs. 4 and 6 (§4.1) for the continuous agent.
+
+- :func:`plot_stretch`: over the stretch, the self-prior's log-density of a visible sticker at
+  the familiar and at the novel place, relative to a clean arm (the continuous Fig. 4, right,
+  over time), the time to removal after each re-attachment, and the EFE when the sticker
+  appears; one line or marker set per training seed.
+- :func:`plot_profile`: the self-prior's relative log-density of a sticker along the arm before
+  and after the stretch (the continuous Fig. 4, right).
+- :func:`plot_tests`: reach and time to touch at the familiar and the novel place before and
+  after the stretch (the continuous Fig. 6).
+- :func:`plot_rate_sweep`: the habituation time against the self-prior's learning rate, with
+  reach at the novel place after the stretch (the rate question of §5).
+
+Each takes protocol records (the dicts :func:`~selfprior_mj.habituation.run_habituation`
+returns, with a ``run`` name added) and writes one PNG; :func:`table` gives their numbers.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+__all__ = ["plot_profile", "plot_rate_sweep", "plot_stretch", "plot_tests", "summary", "table"]
+
+_FAMILIAR, _NOVEL = "tab:red", "tab:blue"
+
+
+def _save(fig: plt.Figure, path: str | Path) -> Path:
+    path = Path(path)
+    fig.savefig(path, dpi=130, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def _markers(records: Sequence[dict]) -> dict[str, str]:
+    return {r["run"]: m for r, m in zip(records, "osD^vP*X" * 4, strict=False)}
+
+
+def plot_stretch(records: Sequence[dict], path: str | Path) -> Path:
+    """Three panels over the stretch's steps (see the module docstring)."""
+    fig, axes = plt.subplots(3, 1, figsize=(7.5, 8.5), sharex=True)
+    marks = _markers(records)
+    for r in records:
+        curve = r["self_prior"]
+        step = np.asarray(curve["step"])
+        clean = np.asarray(curve["clean"])
+        label = r["run"]
+        axes[0].plot(step, np.asarray(curve["familiar"]) - clean, color=_FAMILIAR, lw=1.2)
+        axes[0].plot(step, np.asarray(curve["novel"]) - clean, color=_NOVEL, lw=1.2, ls="--")
+        events = r["stretch"]["attachments"]
+        window = r["config"]["reach_window"]
+        at = np.array([e["step"] for e in events])
+        removal = np.array(
+            [e["time_to_removal"] if e["time_to_removal"] is not None else np.nan for e in events],
+            dtype=float,
+        )
+        kept = np.isnan(removal)
+        axes[1].scatter(
+            at[~kept], removal[~kept], marker=marks[label], s=14, color="k", label=label
+        )
+        axes[1].scatter(
+            at[kept],
+            np.full(kept.sum(), window),
+            marker=marks[label],
+            s=20,
+            facecolors="none",
+            edgecolors="tab:red",
+        )
+        efe = np.array([e["efe"] if e["efe"] is not None else np.nan for e in events], float)
+        axes[2].scatter(at, efe, marker=marks[label], s=14, color="tab:green")
+    axes[0].axhline(0, color="grey", lw=0.8)
+    axes[0].plot([], [], color=_FAMILIAR, label="sticker at the familiar place")
+    axes[0].plot([], [], color=_NOVEL, ls="--", label="sticker at the novel place")
+    axes[0].set_ylabel("log p(sticker) - log p(clean)\n(nats)")
+    axes[0].legend(fontsize=8)
+    axes[1].set_ylabel("time to removal (steps)")
+    axes[1].set_yscale("log")
+    axes[1].legend(fontsize=7, title="training run (open: left on)", title_fontsize=7)
+    axes[2].set_ylabel("EFE when the sticker\nappears (nats)")
+    axes[2].set_xlabel("step of the stretch (sticker at the familiar place)")
+    rate = records[0]["config"]["online"]["rate"] if records else math.nan
+    axes[0].set_title(f"Habituation over the stretch (self-prior rate {rate:g})")
+    return _save(fig, path)
+
+
+def plot_profile(records: Sequence[dict], path: str | Path) -> Path:
+    """The self-prior's log-density of a visible sticker along the arm, relative to a clean
+    arm, at the start and the end of the stretch; the familiar and novel places marked."""
+    fig, axis = plt.subplots(figsize=(7, 3.6))
+    for r in records:
+        curve = r["self_prior"]
+        along = 1000 * np.array([p[0] for p in r["profile_places"]])
+        names = [f"profile/{i}" for i in range(len(along))]
+        for index, style, name in ((0, ":", "start"), (-1, "-", "end")):
+            clean = curve["clean"][index]
+            values = [curve[n][index] - clean for n in names]
+            axis.plot(
+                along,
+                values,
+                ls=style,
+                marker=".",
+                color="k",
+                lw=1,
+                alpha=0.7,
+                label=f"{name} of the stretch" if r is records[0] else None,
+            )
+    if records:
+        axis.axvline(
+            1000 * records[0]["places"]["familiar"][0], color=_FAMILIAR, label="familiar place"
+        )
+        axis.axvline(
+            1000 * records[0]["places"]["novel"][0], color=_NOVEL, ls="--", label="novel place"
+        )
+    axis.axhline(0, color="grey", lw=0.8)
+    axis.set_xlabel("sticker place along the forearm (mm)")
+    axis.set_ylabel("log p(sticker) - log p(clean)\n(nats)")
+    axis.legend(fontsize=8)
+    axis.set_title("What the self-prior expects along the arm (one line per training run)")
+    return _save(fig, path)
+
+
+def summary(record: dict) -> dict:
+    """The scalars of one record: for each test block and place, reach and removal rates, the
+    median time to touch (censored at the reach window) and the mean EFE at attachment; the
+    stretch's attachments, removals and habituation time; the relative log-densities at the
+    stretch's start and end."""
+    window = record["config"]["reach_window"]
+    out: dict = {"run": record.get("run"), "rate": record["config"]["online"]["rate"]}
+    for block in ("before", "after"):
+        for place in ("familiar", "novel"):
+            episodes = record[block][place]
+            touch = [e["time_to_touch"] if e["reached"] else window + 1 for e in episodes]
+            out[f"{block}/{place}/reach"] = float(np.mean([e["reached"] for e in episodes]))
+            out[f"{block}/{place}/removal"] = float(np.mean([e["removed"] for e in episodes]))
+            out[f"{block}/{place}/median_touch"] = float(np.median(touch))
+            efe = [e["efe_at_attach"] for e in episodes if e["efe_at_attach"] is not None]
+            out[f"{block}/{place}/efe_at_attach"] = float(np.mean(efe)) if efe else None
+    events = record["stretch"]["attachments"]
+    out["attachments"] = len(events)
+    out["removed"] = sum(e["time_to_removal"] is not None for e in events)
+    out["habituation_time"] = record["habituation_time"]
+    curve = record["self_prior"]
+    for place in ("familiar", "novel"):
+        for index, when in ((0, "start"), (-1, "end")):
+            out[f"log_p/{place}/{when}"] = curve[place][index] - curve["clean"][index]
+    out["log_p/clean/change"] = curve["clean"][-1] - curve["clean"][0]
+    return out
+
+
+def plot_tests(records: Sequence[dict], path: str | Path) -> Path:
+    """Reach rate and median time to touch at each place, before and after the stretch; a
+    marker per training run, a bar for their mean."""
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.6))
+    rows = [summary(r) for r in records]
+    marks = _markers(records)
+    groups = [
+        ("before", "familiar"),
+        ("after", "familiar"),
+        ("before", "novel"),
+        ("after", "novel"),
+    ]
+    x = np.arange(len(groups))
+    for axis, key, label in (
+        (axes[0], "reach", "reach rate"),
+        (axes[1], "median_touch", "median time to touch (steps)"),
+    ):
+        values = np.array([[row[f"{b}/{p}/{key}"] for b, p in groups] for row in rows])
+        colours = [_FAMILIAR if p == "familiar" else _NOVEL for _, p in groups]
+        axis.bar(
+            x, values.mean(0) if len(rows) else np.zeros(len(groups)), color=colours, alpha=0.35
+        )
+        for row, vals in zip(records, values, strict=True):
+            axis.scatter(x, vals, marker=marks[row["run"]], color="k", s=16, label=row["run"])
+        axis.set_xticks(x, [f"{p}\n{b}" for b, p in groups], fontsize=8)
+        axis.set_ylabel(label)
+    axes[1].set_yscale("log")
+    axes[0].set_ylim(0, 1.05)
+    axes[0].legend(fontsize=7)
+    fig.suptitle("Reaching before and after the stretch at the familiar place")
+    return _save(fig, path)
+
+
+def plot_rate_sweep(records: Sequence[dict], path: str | Path) -> Path:
+    """Habituation time (open markers: not within the stretch, drawn at its length) and reach
+    at the novel place after the stretch, against the self-prior's learning rate (rate 0, the
+    frozen self-prior, drawn at the left edge)."""
+    fig, axes = plt.subplots(1, 2, figsize=(9.5, 3.6))
+    rows = [summary(r) for r in records]
+    rates = sorted({row["rate"] for row in rows})
+    positive = [r for r in rates if r > 0]
+    zero_at = min(positive) / 10 if positive else 1e-4
+    marks = _markers(records)
+    for record, row in zip(records, rows, strict=True):
+        x = row["rate"] if row["rate"] > 0 else zero_at
+        stretch = record["config"]["stretch"]
+        time = row["habituation_time"]
+        mark = marks[record["run"]]
+        if time is None:
+            axes[0].scatter(x, stretch, marker=mark, facecolors="none", edgecolors="k", s=30)
+        else:
+            axes[0].scatter(x, time, marker=mark, color="k", s=24)
+        axes[1].scatter(x, row["after/novel/reach"], marker=mark, color=_NOVEL, s=24)
+        axes[1].scatter(x, row["after/familiar/reach"], marker=mark, color=_FAMILIAR, s=24)
+    for axis in axes:
+        axis.set_xscale("log")
+        axis.set_xlabel("self-prior learning rate (0 at the left edge)")
+    axes[0].set_ylabel("habituation time (steps)")
+    axes[1].set_ylabel("reach rate after the stretch")
+    axes[1].set_ylim(-0.05, 1.05)
+    axes[1].scatter([], [], color=_FAMILIAR, label="familiar place")
+    axes[1].scatter([], [], color=_NOVEL, label="novel place")
+    axes[1].legend(fontsize=8)
+    fig.suptitle("The self-prior's rate: habituation to the familiar place, reach at a novel one")
+    return _save(fig, path)
+
+
+def _fmt(x, pct: bool = False) -> str:
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "-"
+    if pct:
+        return f"{100 * x:.0f}%"
+    return f"{x:.1f}" if isinstance(x, float) else str(x)
+
+
+def table(records: Sequence[dict]) -> str:
+    """A Markdown table, one row per record: reach and median time to touch at each place
+    before and after, the stretch's removals out of its attachments, the habituation time and
+    the relative log-density of the familiar and the novel place at the stretch's start and
+    end."""
+    head = (
+        "| run | rate | familiar: reach before → after (median touch) | novel: reach before → "
+        "after (median touch) | stretch: removed / attached | habituation time | log p "
+        "familiar − clean, start → end | log p novel − clean, start → end |\n"
+        "|---|---|---|---|---|---|---|---|\n"
+    )
+    lines = []
+    for record in records:
+        s = summary(record)
+        cells = [str(s["run"]), f"{s['rate']:g}"]
+        for place in ("familiar", "novel"):
+            cells.append(
+                f"{_fmt(s[f'before/{place}/reach'], True)} ({_fmt(s[f'before/{place}/median_touch'])})"
+                f" → {_fmt(s[f'after/{place}/reach'], True)} "
+                f"({_fmt(s[f'after/{place}/median_touch'])})"
+            )
+        cells.append(f"{s['removed']} / {s['attachments']}")
+        cells.append(_fmt(s["habituation_time"]))
+        for place in ("familiar", "novel"):
+            cells.append(f"{_fmt(s[f'log_p/{place}/start'])} → {_fmt(s[f'log_p/{place}/end'])}")
+        lines.append("| " + " | ".join(cells) + " |")
+    return head + "\n".join(lines) + "\n"
