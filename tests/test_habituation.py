@@ -154,15 +154,17 @@ def test_attachments_time_each_touch_and_removal_from_its_own_attachment() -> No
     assert events[1]["log_prob"] == pytest.approx(6.5)
 
 
-def test_habituation_time_is_the_first_sticker_left_on_for_the_window() -> None:
-    events = [
-        {"step": 100, "time_to_removal": 12},
-        {"step": 150, "time_to_removal": None},  # left on
-        {"step": 900, "time_to_removal": None},
+def test_habituation_time_is_the_first_check_removing_at_most_half() -> None:
+    def check(step: int, removed: list[bool]) -> dict:
+        return {"step": step, "familiar": [{"removed": r} for r in removed], "novel": []}
+
+    checks = [
+        check(0, [True] * 4),
+        check(500, [True, True, True, False]),
+        check(1000, [True, False, False, True]),
     ]
-    assert habituation_time(events, reach_window=400, stretch=1000) == 150
-    # a sticker that had less than the window left before the stretch ended does not count
-    assert habituation_time(events[:1] + events[2:], reach_window=400, stretch=1000) is None
+    assert habituation_time(checks) == 1000
+    assert habituation_time(checks[:2]) is None
 
 
 # -- the protocol end to end --------------------------------------------------------------------
@@ -185,6 +187,8 @@ def test_the_protocol_records_tests_stretch_and_self_prior_over_time(tmp_path) -
     agent = debug_agent()
     config = HabituationConfig(**TINY, online=OnlineSettings(rate=1e-3, every=10, batch=16))
     record = run_habituation(agent, "sticker_reach", config, progress=False)
+    assert [c["step"] for c in record["checks"]] == [0]  # check_every 500 > the stretch
+    assert len(record["checks"][0]["familiar"]) == 4
     familiar, novel = default_places("sticker_reach")
     assert record["places"] == {"familiar": list(familiar), "novel": list(novel)}
     assert familiar == pytest.approx((0.025, 0.015)) and novel == pytest.approx((0.055, 0.015))
@@ -197,7 +201,7 @@ def test_the_protocol_records_tests_stretch_and_self_prior_over_time(tmp_path) -
     assert curve["step"] == [0, 20, 40, 60]
     assert all(len(curve[k]) == 4 for k in ("familiar", "novel", "clean", "profile/7"))
     events = record["stretch"]["attachments"]
-    assert events and events[0]["step"] == 5
+    assert events and events[0]["step"] == 5  # the babbler's
     assert record["stretch"]["updates"] == 6
     record["run"] = "tiny"
     for plot in (figures.plot_stretch, figures.plot_profile, figures.plot_tests):
@@ -206,13 +210,26 @@ def test_the_protocol_records_tests_stretch_and_self_prior_over_time(tmp_path) -
     assert figures.table([record]).count("\n") == 3
 
 
+def test_the_agent_can_live_the_stretch_itself_and_checks_come_at_their_interval() -> None:
+    config = HabituationConfig(
+        **{**TINY, "check_every": 30, "check_trials": 1},
+        behaviour="agent",
+        online=OnlineSettings(rate=1e-3, every=10, batch=16),
+    )
+    record = run_habituation(debug_agent(), "sticker_reach", config, progress=False)
+    assert [c["step"] for c in record["checks"]] == [0, 30, 60]
+    assert record["config"]["behaviour"] == "agent"
+
+
 def test_a_place_off_the_skin_is_refused() -> None:
     config = HabituationConfig(**TINY, familiar=(0.2, 0.015))
     with pytest.raises(ValueError, match="not fully on the grid"):
         run_habituation(debug_agent(), "sticker_reach", config, progress=False)
 
 
-@pytest.mark.parametrize("bad", [{"stretch": 0}, {"first_attach": 60}, {"attach_step": 40}])
+@pytest.mark.parametrize(
+    "bad", [{"stretch": 0}, {"first_attach": 60}, {"attach_step": 40}, {"behaviour": "caregiver"}]
+)
 def test_bad_protocol_settings_are_refused(bad) -> None:
     with pytest.raises(ValueError):
         HabituationConfig(**{**TINY, **bad})
@@ -226,13 +243,18 @@ def test_the_command_writes_records_figures_and_table_and_keeps_done_records(
     out = tmp_path / "hab"
     args = ["habituate", str(run), "--out", str(out), "--rates", "0,1e-3", "--stretch", "150"]
     args += ["--trials", "1", "--every", "50", "--episode-length", "40", "--attach-step", "10"]
-    args += ["--probe-episodes", "1", "--probe-length", "30", "--quiet"]
+    args += ["--probe-episodes", "1", "--probe-length", "30", "--check-trials", "1", "--quiet"]
     assert main(args) == 0
     records = sorted((out / "records" / "tiny").glob("*.json"))
-    assert [p.name for p in records] == ["rate-0.001.json", "rate-0.json"]
+    assert [p.name for p in records] == ["babbler-rate-0.001.json", "babbler-rate-0.json"]
     record = read_json(records[1])
     assert record["config"]["online"]["rate"] == 0.0 and "git" in record
-    for name in ("rate-sweep.png", "stretch-rate-0.png", "tests-rate-0.001.png", "table.md"):
+    names = (
+        "rate-sweep-babbler.png",
+        "stretch-babbler-rate-0.png",
+        "tests-babbler-rate-0.001.png",
+    )
+    for name in (*names, "table.md"):
         assert (out / name).exists(), name
     stamp = records[0].stat().st_mtime_ns
     assert main(args) == 0

@@ -40,8 +40,8 @@ def _place(text: str) -> tuple[float, float]:
     return along, across
 
 
-def record_path(out: Path, run: str, rate: float) -> Path:
-    return out / "records" / run / f"rate-{rate:g}.json"
+def record_path(out: Path, run: str, behaviour: str, rate: float) -> Path:
+    return out / "records" / run / f"{behaviour}-rate-{rate:g}.json"
 
 
 def habituate(args: argparse.Namespace) -> int:
@@ -66,7 +66,7 @@ def habituate(args: argparse.Namespace) -> int:
     out = Path(args.out)
     for run, name in zip(runs, names, strict=True):
         for rate in args.rates:
-            path = record_path(out, name, rate)
+            path = record_path(out, name, args.behaviour, rate)
             if path.exists():
                 say(f"{path}: done, kept")
                 continue
@@ -83,6 +83,9 @@ def habituate(args: argparse.Namespace) -> int:
                 episode_length=args.episode_length,
                 probe_episodes=args.probe_episodes,
                 probe_length=args.probe_length,
+                behaviour=args.behaviour,
+                check_every=args.check_every,
+                check_trials=args.check_trials,
                 online=OnlineSettings(rate=rate, window=args.window, every=args.every),
                 seed=args.seed,
             )
@@ -97,15 +100,18 @@ def habituate(args: argparse.Namespace) -> int:
             record |= {"run": name, "run_dir": str(run), **run_record()}
             path.parent.mkdir(parents=True, exist_ok=True)
             write_json(path, record)
-    records = [read_json(p) for p in sorted((out / "records").glob("*/rate-*.json"))]
+    records = [read_json(p) for p in sorted((out / "records").glob("*/*-rate-*.json"))]
     if not records:
         return 0
-    for rate in sorted({r["config"]["online"]["rate"] for r in records}):
-        same = [r for r in records if r["config"]["online"]["rate"] == rate]
-        figures.plot_stretch(same, out / f"stretch-rate-{rate:g}.png")
-        figures.plot_profile(same, out / f"profile-rate-{rate:g}.png")
-        figures.plot_tests(same, out / f"tests-rate-{rate:g}.png")
-    figures.plot_rate_sweep(records, out / "rate-sweep.png")
+    for behaviour in sorted({r["config"]["behaviour"] for r in records}):
+        of = [r for r in records if r["config"]["behaviour"] == behaviour]
+        for rate in sorted({r["config"]["online"]["rate"] for r in of}):
+            same = [r for r in of if r["config"]["online"]["rate"] == rate]
+            stem = f"{behaviour}-rate-{rate:g}"
+            figures.plot_stretch(same, out / f"stretch-{stem}.png")
+            figures.plot_profile(same, out / f"profile-{stem}.png")
+            figures.plot_tests(same, out / f"tests-{stem}.png")
+        figures.plot_rate_sweep(of, out / f"rate-sweep-{behaviour}.png")
     text = figures.table(records)
     (out / "table.md").write_text(text)
     print(text, end="")
@@ -131,7 +137,20 @@ def add_habituate_arguments(parser: argparse.ArgumentParser) -> None:
         default=25,
         help="steps after each removal before the caregiver puts the sticker back",
     )
+    parser.add_argument(
+        "--behaviour",
+        choices=("babbler", "agent"),
+        default="babbler",
+        help="who acts in the stretch: the training babbler (as in §4.1's adaptation phase) or "
+        "the agent itself",
+    )
     parser.add_argument("--trials", type=int, default=8, help="test episodes per place")
+    parser.add_argument(
+        "--check-every", type=int, default=500, help="steps of the stretch between checks"
+    )
+    parser.add_argument(
+        "--check-trials", type=int, default=4, help="test episodes per place at each check"
+    )
     parser.add_argument(
         "--episode-length", type=int, default=500, help="steps of each test episode"
     )

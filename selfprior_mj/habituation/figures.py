@@ -3,8 +3,8 @@ in the manner of the paper's Figs. 4 and 6 (§4.1) for the continuous agent.
 
 - :func:`plot_stretch`: over the stretch, the self-prior's log-density of a visible sticker at
   the familiar and at the novel place, relative to a clean arm (the continuous Fig. 4, right,
-  over time), the time to removal after each re-attachment, and the EFE when the sticker
-  appears; one line or marker set per training seed.
+  over time), and at each check the removal rate, the time to touch and the EFE when the
+  sticker appears at each place; one line per training run.
 - :func:`plot_profile`: the self-prior's relative log-density of a sticker along the arm before
   and after the stretch (the continuous Fig. 4, right).
 - :func:`plot_tests`: reach and time to touch at the familiar and the novel place before and
@@ -44,50 +44,64 @@ def _markers(records: Sequence[dict]) -> dict[str, str]:
     return {r["run"]: m for r, m in zip(records, "osD^vP*X" * 4, strict=False)}
 
 
+def _check_series(record: dict, place: str, key: str) -> tuple[np.ndarray, np.ndarray]:
+    """Per check of a record: its step and the ``key`` of its test episodes at ``place``
+    (``removal``: the rate; ``touch``: the median time to touch, censored at the window + 1;
+    ``efe``: the mean EFE at attachment)."""
+    window = record["config"]["reach_window"]
+    steps, values = [], []
+    for check in record["checks"]:
+        episodes = check[place]
+        if key == "removal":
+            value = np.mean([e["removed"] for e in episodes])
+        elif key == "touch":
+            value = np.median(
+                [e["time_to_touch"] if e["reached"] else window + 1 for e in episodes]
+            )
+        else:
+            value = np.nanmean(
+                [np.nan if e["efe_at_attach"] is None else e["efe_at_attach"] for e in episodes]
+            )
+        steps.append(check["step"])
+        values.append(value)
+    return np.asarray(steps), np.asarray(values, dtype=float)
+
+
 def plot_stretch(records: Sequence[dict], path: str | Path) -> Path:
-    """Three panels over the stretch's steps (see the module docstring)."""
-    fig, axes = plt.subplots(3, 1, figsize=(7.5, 8.5), sharex=True)
+    """Four panels over the stretch's steps, one line per training run: the self-prior's
+    relative log-density of a visible sticker at the familiar and the novel place; at each
+    check, the removal rate and the median time to touch at each place, and the mean EFE when
+    the sticker appears."""
+    fig, axes = plt.subplots(4, 1, figsize=(7.5, 10.5), sharex=True)
     marks = _markers(records)
     for r in records:
         curve = r["self_prior"]
         step = np.asarray(curve["step"])
         clean = np.asarray(curve["clean"])
-        label = r["run"]
         axes[0].plot(step, np.asarray(curve["familiar"]) - clean, color=_FAMILIAR, lw=1.2)
         axes[0].plot(step, np.asarray(curve["novel"]) - clean, color=_NOVEL, lw=1.2, ls="--")
-        events = r["stretch"]["attachments"]
-        window = r["config"]["reach_window"]
-        at = np.array([e["step"] for e in events])
-        removal = np.array(
-            [e["time_to_removal"] if e["time_to_removal"] is not None else np.nan for e in events],
-            dtype=float,
-        )
-        kept = np.isnan(removal)
-        axes[1].scatter(
-            at[~kept], removal[~kept], marker=marks[label], s=14, color="k", label=label
-        )
-        axes[1].scatter(
-            at[kept],
-            np.full(kept.sum(), window),
-            marker=marks[label],
-            s=20,
-            facecolors="none",
-            edgecolors="tab:red",
-        )
-        efe = np.array([e["efe"] if e["efe"] is not None else np.nan for e in events], float)
-        axes[2].scatter(at, efe, marker=marks[label], s=14, color="tab:green")
+        for axis, key in zip(axes[1:], ("removal", "touch", "efe"), strict=True):
+            for place, colour, style in (("familiar", _FAMILIAR, "-"), ("novel", _NOVEL, "--")):
+                x, y = _check_series(r, place, key)
+                axis.plot(x, y, color=colour, ls=style, marker=marks[r["run"]], ms=4, lw=1)
     axes[0].axhline(0, color="grey", lw=0.8)
     axes[0].plot([], [], color=_FAMILIAR, label="sticker at the familiar place")
     axes[0].plot([], [], color=_NOVEL, ls="--", label="sticker at the novel place")
+    for r in records:
+        axes[0].plot([], [], color="k", marker=marks[r["run"]], ls="", label=r["run"])
     axes[0].set_ylabel("log p(sticker) - log p(clean)\n(nats)")
-    axes[0].legend(fontsize=8)
-    axes[1].set_ylabel("time to removal (steps)")
-    axes[1].set_yscale("log")
-    axes[1].legend(fontsize=7, title="training run (open: left on)", title_fontsize=7)
-    axes[2].set_ylabel("EFE when the sticker\nappears (nats)")
-    axes[2].set_xlabel("step of the stretch (sticker at the familiar place)")
-    rate = records[0]["config"]["online"]["rate"] if records else math.nan
-    axes[0].set_title(f"Habituation over the stretch (self-prior rate {rate:g})")
+    axes[0].legend(fontsize=7, ncol=2)
+    axes[1].set_ylabel("removal rate\nat the checks")
+    axes[1].set_ylim(-0.05, 1.05)
+    axes[2].set_ylabel("median time to\ntouch (steps)")
+    axes[2].set_yscale("log")
+    axes[3].set_ylabel("EFE when the sticker\nappears (nats)")
+    axes[3].set_xlabel("step of the stretch (sticker at the familiar place)")
+    if records:
+        c = records[0]["config"]
+        axes[0].set_title(
+            f"Habituation: {c['behaviour']} in the stretch, self-prior rate {c['online']['rate']:g}"
+        )
     return _save(fig, path)
 
 
@@ -133,7 +147,11 @@ def summary(record: dict) -> dict:
     stretch's attachments, removals and habituation time; the relative log-densities at the
     stretch's start and end."""
     window = record["config"]["reach_window"]
-    out: dict = {"run": record.get("run"), "rate": record["config"]["online"]["rate"]}
+    out: dict = {
+        "run": record.get("run"),
+        "behaviour": record["config"]["behaviour"],
+        "rate": record["config"]["online"]["rate"],
+    }
     for block in ("before", "after"):
         for place in ("familiar", "novel"):
             episodes = record[block][place]
@@ -231,29 +249,38 @@ def _fmt(x, pct: bool = False) -> str:
 
 
 def table(records: Sequence[dict]) -> str:
-    """A Markdown table, one row per record: reach and median time to touch at each place
-    before and after, the stretch's removals out of its attachments, the habituation time and
-    the relative log-density of the familiar and the novel place at the stretch's start and
-    end."""
+    """A Markdown table, one row per record: reach, removal and median time to touch at each
+    place before and after the stretch, the habituation time, and the relative log-density of
+    the familiar and the novel place and the change of the clean arm's over the stretch."""
     head = (
-        "| run | rate | familiar: reach before → after (median touch) | novel: reach before → "
-        "after (median touch) | stretch: removed / attached | habituation time | log p "
-        "familiar − clean, start → end | log p novel − clean, start → end |\n"
-        "|---|---|---|---|---|---|---|---|\n"
+        "| run | stretch | rate | familiar before → after: reach, removal (median touch) | "
+        "novel before → after | habituation time | log p familiar − clean, start → end | "
+        "log p novel − clean | log p clean, change |\n"
+        "|---|---|---|---|---|---|---|---|---|\n"
     )
     lines = []
-    for record in records:
+    for record in sorted(
+        records,
+        key=lambda r: (
+            r["config"]["behaviour"],
+            r.get("run") or "",
+            r["config"]["online"]["rate"],
+        ),
+    ):
         s = summary(record)
-        cells = [str(s["run"]), f"{s['rate']:g}"]
+        cells = [str(s["run"]), s["behaviour"], f"{s['rate']:g}"]
         for place in ("familiar", "novel"):
-            cells.append(
-                f"{_fmt(s[f'before/{place}/reach'], True)} ({_fmt(s[f'before/{place}/median_touch'])})"
-                f" → {_fmt(s[f'after/{place}/reach'], True)} "
-                f"({_fmt(s[f'after/{place}/median_touch'])})"
-            )
-        cells.append(f"{s['removed']} / {s['attachments']}")
+            parts = []
+            for block in ("before", "after"):
+                parts.append(
+                    f"{_fmt(s[f'{block}/{place}/reach'], True)}, "
+                    f"{_fmt(s[f'{block}/{place}/removal'], True)} "
+                    f"({_fmt(s[f'{block}/{place}/median_touch'])})"
+                )
+            cells.append(" → ".join(parts))
         cells.append(_fmt(s["habituation_time"]))
         for place in ("familiar", "novel"):
             cells.append(f"{_fmt(s[f'log_p/{place}/start'])} → {_fmt(s[f'log_p/{place}/end'])}")
+        cells.append(_fmt(s["log_p/clean/change"]))
         lines.append("| " + " | ".join(cells) + " |")
     return head + "\n".join(lines) + "\n"

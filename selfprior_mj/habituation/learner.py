@@ -25,6 +25,7 @@ the same recent states, so the behaviour can follow the self-prior as it changes
 from __future__ import annotations
 
 import collections
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import dm_env
@@ -133,9 +134,11 @@ class OnlineSelfPrior:
 
 class HabituatingAgent(Agent):
     """An :class:`~selfprior_mj.policy.Agent` whose self-prior keeps learning from what it lives
-    (:class:`OnlineSelfPrior`) as it acts; its actions are sampled from q(a|s), as in training,
-    unless ``deterministic``. Its EFE per step is in ``learner.efe`` (call ``learner.score()``
-    after the last step), not in ``expected_free_energy``."""
+    (:class:`OnlineSelfPrior`) as it goes. It acts with actions sampled from q(a|s), as in
+    training (``deterministic``: the mean), or, given a ``babbler``, lets the babbler act and
+    only filters what it feels (§4.1's adaptation phase is motor babbling). Its EFE per step is
+    in ``learner.efe`` (call ``learner.score()`` after the last step), not in
+    ``expected_free_energy``."""
 
     def __init__(
         self,
@@ -143,11 +146,22 @@ class HabituatingAgent(Agent):
         settings: OnlineSettings,
         seed: int,
         deterministic: bool = False,
+        babbler: Callable[[dm_env.TimeStep], np.ndarray] | None = None,
     ) -> None:
         super().__init__(model, deterministic=deterministic, track_efe=False, seed=seed)
         self.learner = OnlineSelfPrior(model, settings, np.random.default_rng(seed))
+        self.babbler = babbler
 
     def act(self, time_step: dm_env.TimeStep) -> np.ndarray:
-        action = super().act(time_step)
+        if self.babbler is None:
+            action = super().act(time_step)
+        else:
+            if time_step.first():
+                self.reset()
+            _, self._state = self._step(time_step)
+            action = np.asarray(self.babbler(time_step), dtype=np.float64)
+            self._prev_action = torch.as_tensor(action, dtype=torch.float32, device=self._device)[
+                None
+            ]
         self.learner.observe(self._state)
         return action

@@ -10,17 +10,20 @@ position 1 but no longer for one at position 3 (Fig. 6). Here, after training:
 2. **The stretch.** One long episode of ``stretch`` steps: the caregiver attaches the sticker at
    the familiar place at ``first_attach`` and again, at the same place, ``reattach_after`` steps
    after each removal, while the self-prior learns in temporal order at its rate (and the
-   actor-critic by imagination; :mod:`selfprior_mj.habituation.learner`). The agent samples its
-   actions, as in training. Every ``record_every`` steps the self-prior scores three fixed sets
+   actor-critic by imagination; :mod:`selfprior_mj.habituation.learner`). The training babbler
+   acts (``behaviour = "babbler"``, as in §4.1's adaptation phase), or the agent itself with
+   sampled actions (``"agent"``). Every ``record_every`` steps the self-prior scores fixed sets
    of the agent's own sensations, filtered from babbling before the stretch (a visible sticker
-   at the familiar place, at the novel place, a clean arm): the continuous Fig. 4 (right).
+   at the familiar place, at the novel place and at eight places along the arm, and a clean
+   arm): the continuous Fig. 4 (right). Every ``check_every`` steps, ``check_trials`` test
+   episodes per place with the model as it is then: the habituation curve.
 3. **After.** The test episodes of step 1 again, on the same seeds, with the self-prior and the
    actor as the stretch left them.
 
-The claim it tests: the drive to remove a sticker at the familiar place fades (the time to
-removal per re-attachment grows, reach at the familiar place falls), and reaching for a sticker
-at the novel place stays. The *habituation time* is when the agent first leaves a re-attached
-sticker on for ``reach_window`` steps (``None``: not within the stretch).
+The claim it tests: the drive to remove a sticker at the familiar place fades (removal and reach
+at the familiar place fall, the time to touch grows), and reaching for a sticker at the novel
+place stays. The *habituation time* is the first check at which the agent removes the sticker at
+the familiar place in at most half of its test episodes (``None``: at no check).
 """
 
 from __future__ import annotations
@@ -28,12 +31,14 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 import torch
 from tqdm.auto import tqdm
 
 from selfprior_mj import tasks
+from selfprior_mj.babbling import UniformBabbling
 from selfprior_mj.evaluation.episode import EpisodeTrace, evaluation_env, run_episode
 from selfprior_mj.evaluation.protocol import episode_metrics
 from selfprior_mj.habituation.learner import HabituatingAgent, OnlineSettings
@@ -78,6 +83,12 @@ class HabituationConfig:
         probe_episodes: Babbling episodes per probe set.
         probe_length: Steps of each.
         record_every: Steps of the stretch between scores of the probe sets.
+        behaviour: Who acts in the stretch: ``babbler``, the run's training babbler, as in
+            §4.1's adaptation phase (the sticker is felt with the hand anywhere), or ``agent``,
+            the agent itself with sampled actions (it lives with the sticker as it acts).
+        check_every: Steps of the stretch between checks: ``check_trials`` test episodes per
+            place with the model as it is then (learning paused), the habituation curve.
+        check_trials: Test episodes per place at each check (evaluation seeds from 0).
         online: How the self-prior and the actor-critic learn during the stretch.
         seed: Seed of the stretch (its environment, its sampled actions, its updates).
     """
@@ -94,6 +105,9 @@ class HabituationConfig:
     probe_episodes: int = 4
     probe_length: int = 250
     record_every: int = 100
+    behaviour: Literal["babbler", "agent"] = "babbler"
+    check_every: int = 500
+    check_trials: int = 4
     online: OnlineSettings = field(default_factory=OnlineSettings)
     seed: int = 0
 
@@ -107,10 +121,14 @@ class HabituationConfig:
             "probe_episodes",
             "probe_length",
             "record_every",
+            "check_every",
+            "check_trials",
         ):
             value = getattr(self, name)
             if not isinstance(value, int) or value < 1:
                 raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        if self.behaviour not in ("babbler", "agent"):
+            raise ValueError(f"behaviour must be 'babbler' or 'agent', got {self.behaviour!r}")
         if not 0 <= self.first_attach < self.stretch:
             raise ValueError(f"first_attach must lie in [0, stretch), got {self.first_attach}")
         if not 0 <= self.attach_step < self.episode_length:
@@ -174,12 +192,13 @@ def attachments(trace: EpisodeTrace, reach_window: int) -> list[dict]:
     return out
 
 
-def habituation_time(events: list[dict], reach_window: int, stretch: int) -> int | None:
-    """Step of the stretch at which the agent first leaves a sticker on for ``reach_window``
-    steps (``None``: it removed every one it had that long to remove)."""
-    for event in events:
-        if event["time_to_removal"] is None and event["step"] + reach_window <= stretch:
-            return event["step"]
+def habituation_time(checks: list[dict], fraction: float = 0.5) -> int | None:
+    """Step of the stretch at the first check at which the agent removes the sticker at the
+    familiar place in at most ``fraction`` of its test episodes (``None``: at no check)."""
+    for check in checks:
+        removed = [e["removed"] for e in check["familiar"]]
+        if removed and np.mean(removed) <= fraction:
+            return check["step"]
     return None
 
 
@@ -255,13 +274,13 @@ def _tests(
     config: HabituationConfig,
     progress: bool,
     label: str,
+    trials: int,
 ) -> dict[str, list[dict]]:
+    """``trials`` test episodes per place with the model as it is (it learns nothing here)."""
     out = {}
     for name in ("familiar", "novel"):
         episodes = []
-        for k in tqdm(
-            range(config.trials), desc=f"{label}: {name}", disable=not progress, leave=False
-        ):
+        for k in tqdm(range(trials), desc=f"{label}: {name}", disable=not progress, leave=False):
             env = evaluation_env(
                 task, k, config.attach_step, config.episode_length, sticker_position=places[name]
             )
@@ -300,7 +319,7 @@ def run_habituation(
         config,
         babbling_bias,
     )
-    before = _tests(model, task, places, config, progress, "before")
+    before = _tests(model, task, places, config, progress, "before", config.trials)
     env = tasks.load(
         task,
         seed=evaluation_env_seed(10_000 + config.seed),
@@ -309,8 +328,14 @@ def run_habituation(
         sticker_position=places["familiar"],
         reattach_after=config.reattach_after,
     )
-    agent = HabituatingAgent(model, config.online, seed=config.seed)
+    babbler = None
+    if config.behaviour == "babbler":
+        babbler = UniformBabbling(
+            env.action_spec(), evaluation_env_seed(20_000 + config.seed), babbling_bias
+        )
+    agent = HabituatingAgent(model, config.online, seed=config.seed, babbler=babbler)
     curve = {"step": [0], **{name: [v] for name, v in _score(model, probes).items()}}
+    checks = [{"step": 0, **_tests(model, task, places, config, False, "", config.check_trials)}]
     bar = tqdm(total=config.stretch, desc="stretch", unit="step", disable=not progress)
 
     def act(time_step):
@@ -321,13 +346,16 @@ def run_habituation(
             curve["step"].append(seen)
             for name, value in _score(model, probes).items():
                 curve[name].append(value)
+        if seen % config.check_every == 0:
+            check = _tests(model, task, places, config, False, "", config.check_trials)
+            checks.append({"step": seen, **check})
         return action
 
     trace = run_episode(env, act, 10_000 + config.seed)
     bar.close()
     agent.learner.score()
     trace.efe = {name: np.append(v, math.nan) for name, v in agent.learner.efe.items()}
-    after = _tests(model, task, places, config, progress, "after")
+    after = _tests(model, task, places, config, progress, "after", config.trials)
     events = attachments(trace, config.reach_window)
     return {
         "task": task,
@@ -344,5 +372,6 @@ def run_habituation(
             "sticker_on": float(trace.attached.mean()),
         },
         "self_prior": curve,
-        "habituation_time": habituation_time(events, config.reach_window, config.stretch),
+        "checks": checks,
+        "habituation_time": habituation_time(checks),
     }
