@@ -27,6 +27,7 @@ from selfprior_mj.habituation import (
 )
 from selfprior_mj.serialise import read_json
 from selfprior_mj.training.loop import train
+from selfprior_mj.training.replay import Episode, Replay
 from selfprior_mj.world_model import LatentState
 
 
@@ -109,6 +110,29 @@ def test_without_behaviour_learning_the_actor_stays_and_the_window_forgets() -> 
     assert len(learner.efe["total"]) == 9
     learner.score()
     assert len(learner.efe["total"]) == len(learner.efe["self_prior"]) == 10
+
+
+def test_with_a_replay_the_actor_imagines_from_replayed_states_as_many_as_recent_ones() -> None:
+    agent = debug_agent()
+    replay = Replay(4)
+    rng = np.random.default_rng(0)
+    for sticker in (False, True):
+        replay.add(
+            Episode(
+                rng.integers(0, 255, (20, 80, 30), dtype=np.uint8),
+                rng.uniform(-1, 1, (20, 3)).astype(np.float32),
+                rng.uniform(-1, 1, (20, 3)).astype(np.float32),
+                sticker=sticker,
+                policy="random",
+            )
+        )
+    learner = OnlineSelfPrior(agent, OnlineSettings(window=200), rng, replay)
+    for state in _states(agent, 100):
+        learner.observe(state)
+    t = agent.config.training
+    starts = learner._starts(learner.recent())
+    assert len(starts.h) == 2 * t.batch * t.length  # 32 recent + 32 replayed
+    assert torch.isfinite(starts.h).all()
 
 
 @pytest.mark.parametrize(
@@ -249,6 +273,7 @@ def test_the_command_writes_records_figures_and_table_and_keeps_done_records(
     assert [p.name for p in records] == ["babbler-rate-0.001.json", "babbler-rate-0.json"]
     record = read_json(records[1])
     assert record["config"]["online"]["rate"] == 0.0 and "git" in record
+    assert record["replay_episodes"] == 2
     names = (
         "rate-sweep-babbler.png",
         "stretch-babbler-rate-0.png",

@@ -52,6 +52,7 @@ def habituate(args: argparse.Namespace) -> int:
         HabituationConfig,
         OnlineSettings,
         figures,
+        load_replay,
         run_habituation,
     )
     from selfprior_mj.provenance import run_record
@@ -96,6 +97,7 @@ def habituate(args: argparse.Namespace) -> int:
                 settings,
                 config.training.babbling_bias or None,
                 progress=not args.quiet,
+                replay=load_replay(run, args.replay) if args.replay else None,
             )
             record |= {"run": name, "run_dir": str(run), **run_record()}
             path.parent.mkdir(parents=True, exist_ok=True)
@@ -176,6 +178,13 @@ def add_habituate_arguments(parser: argparse.ArgumentParser) -> None:
         help="babbling episodes per probe set (the sensations the self-prior is scored on)",
     )
     parser.add_argument("--probe-length", type=int, default=250, help="steps of each")
+    parser.add_argument(
+        "--replay",
+        type=int,
+        default=200,
+        help="the run's last N episodes, which the actor-critic keeps imagining from as in "
+        "training (0: only the stretch's own states)",
+    )
     parser.add_argument("--seed", type=int, default=0, help="seed of the stretch")
     parser.add_argument(
         "--compile",

@@ -10,6 +10,7 @@ from selfprior_mj.habituation.protocol import (
     attachments,
     default_places,
     habituation_time,
+    load_replay,
     run_habituation,
 )
 
@@ -21,5 +22,6 @@ __all__ = [
     "attachments",
     "default_places",
     "habituation_time",
+    "load_replay",
     "run_habituation",
 ]

@@ -17,9 +17,11 @@ parameter is that learning rate, and because its starting point, the self-prior 
 of training, plays the part of §5's higher level that integrates long-term experience.
 
 The world model stays as training left it (what the infant knows of its body's dynamics does not
-change when a sticker stays); the actor and utility keep learning by imagination (Eq. 21) from
-the same recent states, so the behaviour can follow the self-prior as it changes. With
-``rate = 0`` the self-prior is frozen and only the actor-critic learns: the control.
+change when a sticker stays); the actor and utility keep learning by imagination (Eq. 21), so
+the behaviour can follow the self-prior as it changes, from the recent states and, as in
+training, from states of the run's replay: without the replay the actor practises only the
+stretch's situations and forgets how to reach for a sticker elsewhere. With ``rate = 0`` the
+self-prior is frozen and only the actor-critic learns: the control.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ import torch
 
 from selfprior_mj.policy import Agent
 from selfprior_mj.training.agent import SelfPriorAgent
+from selfprior_mj.training.replay import Replay
 from selfprior_mj.world_model import LatentState
 
 __all__ = ["HabituatingAgent", "OnlineSelfPrior", "OnlineSettings"]
@@ -48,8 +51,9 @@ class OnlineSettings:
         window: The recent past it learns from, in steps.
         every: Steps between updates.
         batch: Frames per self-prior update, drawn uniformly from the window.
-        behaviour: The actor and utility keep learning by imagination from the window's states
-            (``actor_critic.updates`` updates at each update step).
+        behaviour: The actor and utility keep learning by imagination (``actor_critic.updates``
+            updates at each update step), from the window's states and, given a replay, as
+            many posterior states of a replay batch, as in training.
     """
 
     rate: float = 1e-3
@@ -72,9 +76,14 @@ class OnlineSelfPrior:
     every ``settings.every`` observations it updates the self-prior (and the actor-critic)."""
 
     def __init__(
-        self, model: SelfPriorAgent, settings: OnlineSettings, rng: np.random.Generator
+        self,
+        model: SelfPriorAgent,
+        settings: OnlineSettings,
+        rng: np.random.Generator,
+        replay: Replay | None = None,
     ) -> None:
         self.model = model
+        self.replay = replay
         self.settings = settings
         self.rng = rng
         self.states: collections.deque[LatentState] = collections.deque(maxlen=settings.window)
@@ -128,8 +137,28 @@ class OnlineSelfPrior:
                     embedded, torch.ones(len(embedded), device=embedded.device)
                 )
             if s.behaviour:
-                self.model.learn_behaviour(states, self.rng)
+                self.model.learn_behaviour(self._starts(states), self.rng)
         self.updates += 1
+
+    def _starts(self, recent: LatentState) -> LatentState:
+        """The actor-critic's imagination starts: the window's states and, with a replay, the
+        posterior states of a replay batch of the training's size, in equal numbers (the
+        window's drawn without replacement), so that what the actor learned for stickers
+        elsewhere is rehearsed as the self-prior changes."""
+        if self.replay is None:
+            return recent
+        t = self.model.config.training
+        replayed = self.model.posterior_states(self.replay.sample(t.batch, t.length, self.rng))
+        replayed = replayed.flatten()
+        n = min(len(recent.h), len(replayed.h))
+        pick = torch.as_tensor(
+            np.sort(self.rng.choice(len(recent.h), size=n, replace=False)),
+            device=recent.h.device,
+        )
+        both = (recent.index(pick), replayed)
+        return LatentState(
+            *(torch.cat([getattr(x, k) for x in both]) for k in ("h", "s", "mean", "std"))
+        )
 
 
 class HabituatingAgent(Agent):
@@ -147,9 +176,10 @@ class HabituatingAgent(Agent):
         seed: int,
         deterministic: bool = False,
         babbler: Callable[[dm_env.TimeStep], np.ndarray] | None = None,
+        replay: Replay | None = None,
     ) -> None:
         super().__init__(model, deterministic=deterministic, track_efe=False, seed=seed)
-        self.learner = OnlineSelfPrior(model, settings, np.random.default_rng(seed))
+        self.learner = OnlineSelfPrior(model, settings, np.random.default_rng(seed), replay)
         self.babbler = babbler
 
     def act(self, time_step: dm_env.TimeStep) -> np.ndarray:

@@ -31,6 +31,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Literal
 
 import numpy as np
@@ -44,8 +45,10 @@ from selfprior_mj.evaluation.protocol import episode_metrics
 from selfprior_mj.habituation.learner import HabituatingAgent, OnlineSettings
 from selfprior_mj.policy import Agent
 from selfprior_mj.probes.diagnostics import babbling_states
+from selfprior_mj.run_dir import RunDir
 from selfprior_mj.seeds import evaluation_env_seed
 from selfprior_mj.training.agent import SelfPriorAgent
+from selfprior_mj.training.replay import Episode, Replay
 from selfprior_mj.world_model import LatentState
 
 __all__ = [
@@ -53,6 +56,7 @@ __all__ = [
     "attachments",
     "default_places",
     "habituation_time",
+    "load_replay",
     "profile_places",
     "run_habituation",
 ]
@@ -144,6 +148,17 @@ def profile_places(task: str, places: int = 8) -> list[tuple[float, float]]:
     grid = tasks.load(task).physics.tactile_grid
     along, across = (float(x) for x in grid.size)
     return [((i + 0.5) * along / places, 0.5 * across) for i in range(places)]
+
+
+def load_replay(run_dir: str | Path, episodes: int) -> Replay:
+    """The last ``episodes`` episodes a run collected (its ``episodes/`` folder)."""
+    files = sorted(RunDir(run_dir).episodes.glob("*.npz"))[-episodes:]
+    if not files:
+        raise FileNotFoundError(f"{run_dir} has no collected episodes to replay")
+    replay = Replay(episodes)
+    for path in files:
+        replay.add(Episode.load(path))
+    return replay
 
 
 def default_places(task: str) -> tuple[tuple[float, float], tuple[float, float]]:
@@ -300,11 +315,13 @@ def run_habituation(
     config: HabituationConfig,
     babbling_bias: tuple[float, ...] | None = None,
     progress: bool = True,
+    replay: Replay | None = None,
 ) -> dict:
     """Runs the protocol of the module docstring on ``model`` (which it changes: load a fresh
     copy for each run) and returns its record: the config, the places, the tests before and
     after, every attachment of the stretch, the probe scores over time and the habituation
-    time."""
+    time. ``replay`` (:func:`load_replay`): the run's replay, which the actor-critic keeps
+    imagining from as in training."""
     torch.manual_seed(config.seed)
     default = default_places(task)
     places = {
@@ -333,7 +350,9 @@ def run_habituation(
         babbler = UniformBabbling(
             env.action_spec(), evaluation_env_seed(20_000 + config.seed), babbling_bias
         )
-    agent = HabituatingAgent(model, config.online, seed=config.seed, babbler=babbler)
+    agent = HabituatingAgent(
+        model, config.online, seed=config.seed, babbler=babbler, replay=replay
+    )
     curve = {"step": [0], **{name: [v] for name, v in _score(model, probes).items()}}
     checks = [{"step": 0, **_tests(model, task, places, config, False, "", config.check_trials)}]
     bar = tqdm(total=config.stretch, desc="stretch", unit="step", disable=not progress)
@@ -373,5 +392,6 @@ def run_habituation(
         },
         "self_prior": curve,
         "checks": checks,
+        "replay_episodes": 0 if replay is None else len(replay),
         "habituation_time": habituation_time(checks),
     }

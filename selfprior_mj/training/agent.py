@@ -236,6 +236,16 @@ class SelfPriorAgent(nn.Module):
             metrics.update(self.learn_behaviour(posterior.flatten(), rng))
         return metrics
 
+    @torch.no_grad()
+    def posterior_states(self, batch: dict[str, np.ndarray]) -> LatentState:
+        """The posterior states ``(B, T, ...)`` of a replay batch (Eq. 13, filtering), learning
+        nothing: the imagination starts the actor-critic trains from."""
+        data = self._batch_tensors(batch)
+        wm = self.world_model
+        embeddings = wm.encoder(data["tactile"], data["proprioception"])
+        posterior, _ = wm.rssm.observe(embeddings, data["prev_action"], data["is_first"])
+        return posterior
+
     def learn_behaviour(self, start: LatentState, rng: np.random.Generator) -> dict[str, float]:
         """``actor_critic.updates`` actor-and-utility updates by imagination from ``start``
         (posterior states); returns the last one's scalars. Used by :meth:`update` and by
