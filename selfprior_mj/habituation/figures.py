@@ -9,8 +9,9 @@ in the manner of the paper's Figs. 4 and 6 (§4.1) for the continuous agent.
   and after the stretch (the continuous Fig. 4, right).
 - :func:`plot_tests`: reach and time to touch at the familiar and the novel place before and
   after the stretch (the continuous Fig. 6).
-- :func:`plot_rate_sweep`: the habituation time against the self-prior's learning rate, with
-  reach at the novel place after the stretch (the rate question of §5).
+- :func:`plot_rate_sweep`: the habituation time, the self-prior's relative log-densities,
+  reach at each place and where the hand rests after the stretch, against the self-prior's
+  learning rate (the rate question of §5).
 
 Each takes protocol records (the dicts :func:`~selfprior_mj.habituation.run_habituation`
 returns, with a ``run`` name added) and writes one PNG; :func:`table` gives their numbers.
@@ -143,7 +144,8 @@ def plot_profile(records: Sequence[dict], path: str | Path) -> Path:
 
 def summary(record: dict) -> dict:
     """The scalars of one record: for each test block and place, reach and removal rates, the
-    median time to touch (censored at the reach window) and the mean EFE at attachment; the
+    median time to touch (censored at the reach window), the mean EFE at attachment and the
+    median distance (mm) of the hand from the familiar place when the sticker goes on; the
     stretch's attachments, removals and habituation time; the relative log-densities at the
     stretch's start and end."""
     window = record["config"]["reach_window"]
@@ -161,6 +163,15 @@ def summary(record: dict) -> dict:
             out[f"{block}/{place}/median_touch"] = float(np.median(touch))
             efe = [e["efe_at_attach"] for e in episodes if e["efe_at_attach"] is not None]
             out[f"{block}/{place}/efe_at_attach"] = float(np.mean(efe)) if efe else None
+            familiar = 1000 * np.asarray(record["places"]["familiar"])
+            away = [
+                float(np.linalg.norm(np.asarray(e["hand_at_attach_mm"]) - familiar))
+                for e in episodes
+                if e.get("hand_at_attach_mm") is not None
+            ]
+            out[f"{block}/{place}/hand_from_familiar_mm"] = (
+                float(np.median(away)) if away else None
+            )
     events = record["stretch"]["attachments"]
     out["attachments"] = len(events)
     out["removed"] = sum(e["time_to_removal"] is not None for e in events)
@@ -207,36 +218,57 @@ def plot_tests(records: Sequence[dict], path: str | Path) -> Path:
 
 
 def plot_rate_sweep(records: Sequence[dict], path: str | Path) -> Path:
-    """Habituation time (open markers: not within the stretch, drawn at its length) and reach
-    at the novel place after the stretch, against the self-prior's learning rate (rate 0, the
-    frozen self-prior, drawn at the left edge)."""
-    fig, axes = plt.subplots(1, 2, figsize=(9.5, 3.6))
+    """Against the self-prior's learning rate (rate 0, the frozen self-prior, drawn at the left
+    edge), a marker per record: the habituation time (open markers: at no check, drawn at the
+    stretch's length); the self-prior's relative log-density of the familiar and the novel
+    place at the stretch's end; reach at each place after the stretch; where the hand is when a
+    test sticker goes on after the stretch (its distance from the familiar place)."""
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7), sharex=True)
+    (time_axis, density_axis), (reach_axis, hand_axis) = axes
     rows = [summary(r) for r in records]
-    rates = sorted({row["rate"] for row in rows})
-    positive = [r for r in rates if r > 0]
-    zero_at = min(positive) / 10 if positive else 1e-4
+    positive = sorted({row["rate"] for row in rows if row["rate"] > 0})
+    zero_at = positive[0] / 10 if positive else 1e-4
     marks = _markers(records)
     for record, row in zip(records, rows, strict=True):
         x = row["rate"] if row["rate"] > 0 else zero_at
-        stretch = record["config"]["stretch"]
-        time = row["habituation_time"]
         mark = marks[record["run"]]
+        time = row["habituation_time"]
         if time is None:
-            axes[0].scatter(x, stretch, marker=mark, facecolors="none", edgecolors="k", s=30)
+            time_axis.scatter(
+                x,
+                record["config"]["stretch"],
+                marker=mark,
+                facecolors="none",
+                edgecolors="k",
+                s=30,
+            )
         else:
-            axes[0].scatter(x, time, marker=mark, color="k", s=24)
-        axes[1].scatter(x, row["after/novel/reach"], marker=mark, color=_NOVEL, s=24)
-        axes[1].scatter(x, row["after/familiar/reach"], marker=mark, color=_FAMILIAR, s=24)
-    for axis in axes:
+            time_axis.scatter(x, time, marker=mark, color="k", s=24)
+        for place, colour in (("familiar", _FAMILIAR), ("novel", _NOVEL)):
+            density_axis.scatter(x, row[f"log_p/{place}/end"], marker=mark, color=colour, s=24)
+            reach_axis.scatter(x, row[f"after/{place}/reach"], marker=mark, color=colour, s=24)
+        hand = [row[f"after/{p}/hand_from_familiar_mm"] for p in ("familiar", "novel")]
+        hand = [h for h in hand if h is not None]
+        if hand:
+            hand_axis.scatter(x, np.median(hand), marker=mark, color="k", s=24)
+    for record in records:
+        time_axis.scatter([], [], marker=marks[record["run"]], color="k", label=record["run"])
+    time_axis.legend(fontsize=7, title="training run", title_fontsize=7)
+    time_axis.set_ylabel("habituation time (steps;\nopen: none in the stretch)")
+    density_axis.axhline(0, color="grey", lw=0.8)
+    density_axis.set_ylabel("log p(sticker) - log p(clean)\nat the stretch's end (nats)")
+    reach_axis.set_ylabel("reach rate after the stretch")
+    reach_axis.set_ylim(-0.05, 1.05)
+    reach_axis.scatter([], [], color=_FAMILIAR, label="familiar place")
+    reach_axis.scatter([], [], color=_NOVEL, label="novel place")
+    reach_axis.legend(fontsize=8)
+    hand_axis.set_ylabel("hand from the familiar place when\na sticker goes on, after (mm)")
+    for axis in axes[1]:
         axis.set_xscale("log")
         axis.set_xlabel("self-prior learning rate (0 at the left edge)")
-    axes[0].set_ylabel("habituation time (steps)")
-    axes[1].set_ylabel("reach rate after the stretch")
-    axes[1].set_ylim(-0.05, 1.05)
-    axes[1].scatter([], [], color=_FAMILIAR, label="familiar place")
-    axes[1].scatter([], [], color=_NOVEL, label="novel place")
-    axes[1].legend(fontsize=8)
-    fig.suptitle("The self-prior's rate: habituation to the familiar place, reach at a novel one")
+    if records:
+        behaviour = records[0]["config"]["behaviour"]
+        fig.suptitle(f"The self-prior's learning rate ({behaviour} in the stretch)")
     return _save(fig, path)
 
 
@@ -251,12 +283,15 @@ def _fmt(x, pct: bool = False) -> str:
 def table(records: Sequence[dict]) -> str:
     """A Markdown table, one row per record: reach, removal and median time to touch at each
     place before and after the stretch, the habituation time, and the relative log-density of
-    the familiar and the novel place and the change of the clean arm's over the stretch."""
+    the familiar and the novel place and the change of the clean arm's over the stretch, and
+    where the hand is when a test sticker goes on (the median over both places' episodes of the
+    median distance from the familiar place)."""
     head = (
         "| run | stretch | rate | familiar before → after: reach, removal (median touch) | "
         "novel before → after | habituation time | log p familiar − clean, start → end | "
-        "log p novel − clean | log p clean, change |\n"
-        "|---|---|---|---|---|---|---|---|---|\n"
+        "log p novel − clean | log p clean, change | hand from the familiar place at "
+        "attachment, before → after (mm) |\n"
+        "|---|---|---|---|---|---|---|---|---|---|\n"
     )
     lines = []
     for record in sorted(
@@ -282,5 +317,13 @@ def table(records: Sequence[dict]) -> str:
         for place in ("familiar", "novel"):
             cells.append(f"{_fmt(s[f'log_p/{place}/start'])} → {_fmt(s[f'log_p/{place}/end'])}")
         cells.append(_fmt(s["log_p/clean/change"]))
+        cells.append(
+            " → ".join(
+                _fmt(
+                    np.median([s[f"{b}/{p}/hand_from_familiar_mm"] for p in ("familiar", "novel")])
+                )
+                for b in ("before", "after")
+            )
+        )
         lines.append("| " + " | ".join(cells) + " |")
     return head + "\n".join(lines) + "\n"
