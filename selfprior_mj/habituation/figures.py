@@ -42,7 +42,9 @@ def _save(fig: plt.Figure, path: str | Path) -> Path:
 
 
 def _markers(records: Sequence[dict]) -> dict[str, str]:
-    return {r["run"]: m for r, m in zip(records, "osD^vP*X" * 4, strict=False)}
+    """One marker per training run (a run's records at several rates share it)."""
+    runs = dict.fromkeys(r["run"] for r in records)
+    return {run: m for run, m in zip(runs, "osD^vP*X" * 4, strict=False)}
 
 
 def _check_series(record: dict, place: str, key: str) -> tuple[np.ndarray, np.ndarray]:
@@ -88,8 +90,8 @@ def plot_stretch(records: Sequence[dict], path: str | Path) -> Path:
     axes[0].axhline(0, color="grey", lw=0.8)
     axes[0].plot([], [], color=_FAMILIAR, label="sticker at the familiar place")
     axes[0].plot([], [], color=_NOVEL, ls="--", label="sticker at the novel place")
-    for r in records:
-        axes[0].plot([], [], color="k", marker=marks[r["run"]], ls="", label=r["run"])
+    for run in dict.fromkeys(r["run"] for r in records):
+        axes[0].plot([], [], color="k", marker=marks[run], ls="", label=run)
     axes[0].set_ylabel("log p(sticker) - log p(clean)\n(nats)")
     axes[0].legend(fontsize=7, ncol=2)
     axes[1].set_ylabel("removal rate\nat the checks")
@@ -251,8 +253,8 @@ def plot_rate_sweep(records: Sequence[dict], path: str | Path) -> Path:
         hand = [h for h in hand if h is not None]
         if hand:
             hand_axis.scatter(x, np.median(hand), marker=mark, color="k", s=24)
-    for record in records:
-        time_axis.scatter([], [], marker=marks[record["run"]], color="k", label=record["run"])
+    for run in dict.fromkeys(r["run"] for r in records):
+        time_axis.scatter([], [], marker=marks[run], color="k", label=run)
     time_axis.legend(fontsize=7, title="training run", title_fontsize=7)
     time_axis.set_ylabel("habituation time (steps;\nopen: none in the stretch)")
     density_axis.axhline(0, color="grey", lw=0.8)
