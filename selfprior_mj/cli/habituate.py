@@ -71,9 +71,7 @@ def habituate(args: argparse.Namespace) -> int:
             if path.exists():
                 say(f"{path}: done, kept")
                 continue
-            config, model, _ = load_checkpoint(
-                run, compile=None if args.compile is None else args.compile
-            )
+            config, model, _ = load_checkpoint(run, compile=args.compile)
             settings = HabituationConfig(
                 familiar=args.familiar,
                 novel=args.novel,
