@@ -155,10 +155,7 @@ class OnlineSelfPrior:
             np.sort(self.rng.choice(len(recent.h), size=n, replace=False)),
             device=recent.h.device,
         )
-        both = (recent.index(pick), replayed)
-        return LatentState(
-            *(torch.cat([getattr(x, k) for x in both]) for k in ("h", "s", "mean", "std"))
-        )
+        return LatentState.cat([recent.index(pick), replayed])
 
 
 class HabituatingAgent(Agent):

@@ -246,9 +246,7 @@ def _probe_sets(
         kept = [by_type[t] for t in types if t in by_type]
         if not kept:
             raise RuntimeError(f"babbling gave no frame of the probe set {name!r} ({types})")
-        out[name] = LatentState(
-            *(torch.cat([getattr(s, k) for s in kept]) for k in ("h", "s", "mean", "std"))
-        )
+        out[name] = LatentState.cat(kept)
     return out
 
 

@@ -59,6 +59,13 @@ class LatentState:
             *(torch.stack([getattr(x, k) for x in states], dim) for k in ("h", "s", "mean", "std"))
         )
 
+    @staticmethod
+    def cat(states: list[LatentState], dim: int = 0) -> LatentState:
+        """Joins states along an existing dimension (the batch, by default)."""
+        return LatentState(
+            *(torch.cat([getattr(x, k) for x in states], dim) for k in ("h", "s", "mean", "std"))
+        )
+
     def flatten(self) -> LatentState:
         """Merges all leading dimensions."""
         return LatentState(
