@@ -38,6 +38,55 @@ _DEFAULT_EPISODE_LENGTH = 1000
 _WORKSPACE_MARGIN = 0.015  # m, the paper's "within 15 mm of the forearm's surface"
 _REMOVAL_STEPS = 10
 _MAX_POSE_DRAWS = 100_000
+_SKIN_TOLERANCE = 1e-11  # m: a hand stopped on the skin rests this close above it (reads 1)
+_BELOW_SKIN = -1e-12  # m: a hand centre lower than this is below the skin (rounding aside)
+
+
+def _stop_on_the_skin(physics: InfantPhysics, previous: np.ndarray, step: np.ndarray) -> None:
+    """The skin is a floor: a step that would take the hand below it stops the hand's descent on
+    it and keeps the rest of the move.
+
+    The paper's body has this from its pseudo-z joint, whose lower limit (height 0, §4.2) clips
+    the step as any joint limit does, while the shoulder and elbow move on. A body whose hand
+    height comes from several joints has no such limit, and discarding the whole action (the
+    workspace rule) would freeze a hand that presses on the skin. So the joints whose own move
+    lowers the hand take a common fraction of their move, the largest that keeps the hand on or
+    above the skin (found by false position, to within :data:`_SKIN_TOLERANCE`); the other joints take their
+    full move. If the others alone take the hand below the skin, the pose is left below it and
+    the workspace rule discards the action.
+    """
+    joints = physics.controlled_joints
+    height = float(physics.hand_position()[2])
+
+    def height_at(positions: np.ndarray) -> float:
+        physics.set_joint_positions(positions)
+        return float(physics.hand_position()[2])
+
+    def clipped(positions: np.ndarray) -> np.ndarray:
+        return np.minimum(np.maximum(positions, joints.low), joints.high)
+
+    start = height_at(previous)
+    lowering = np.zeros(len(step), dtype=bool)
+    for i in range(len(step)):
+        alone = previous.copy()
+        alone[i] += step[i]
+        lowering[i] = height_at(clipped(alone)) < start
+    keep, scale = np.where(lowering, 0.0, step), np.where(lowering, step, 0.0)
+    low, high = 0.0, 1.0  # fractions of the lowering move: height(low) >= 0 > height(high)
+    h_low, h_high = height_at(clipped(previous + keep)), height
+    if h_low < 0.0:
+        return
+    for _ in range(60):
+        if h_low <= _SKIN_TOLERANCE:
+            break
+        t = low + (high - low) * h_low / (h_low - h_high)
+        t = min(max(t, low + 1e-3 * (high - low)), high - 1e-3 * (high - low))
+        h = height_at(clipped(previous + keep + t * scale))
+        if h >= 0.0:
+            low, h_low = t, h
+        else:
+            high, h_high = t, h
+    height_at(clipped(previous + keep + low * scale))
 
 
 class StickerReach(base.Task):
@@ -133,7 +182,8 @@ class StickerReach(base.Task):
 
     def before_step(self, action: np.ndarray, physics: InfantPhysics) -> None:
         """Moves the controlled joints by ``step_size * clip(action, -1, 1)``, clipped to their
-        ranges; if that would take the hand out of the workspace, keeps the previous pose."""
+        ranges; the skin stops a hand that would go below it (:func:`_stop_on_the_skin`); if the
+        step would take the hand out of the workspace, keeps the previous pose (§4.2)."""
         joints = physics.controlled_joints
         action = np.asarray(action, dtype=float)
         if action.shape != (len(joints),):
@@ -149,6 +199,8 @@ class StickerReach(base.Task):
         physics.set_joint_positions(
             np.minimum(np.maximum(previous + step, joints.low), joints.high)
         )
+        if physics.hand_position()[2] < _BELOW_SKIN:
+            _stop_on_the_skin(physics, previous, step)
         self._action_discarded = not self.pose_is_valid(physics)
         if self._action_discarded:
             physics.set_joint_positions(previous)
@@ -256,7 +308,7 @@ class StickerReach(base.Task):
         and not below it."""
         u, v, w = physics.hand_position().tolist()
         grid = physics.tactile_grid
-        return w >= -1e-12 and grid.distance_to_surface(u, v) <= self.workspace_margin + 1e-12
+        return w >= _BELOW_SKIN and grid.distance_to_surface(u, v) <= self.workspace_margin + 1e-12
 
     def reach_distance(self, physics: InfantPhysics) -> float:
         """Hand and sticker touch when their centres are this close (m): the sum of the radii."""

@@ -201,6 +201,14 @@ def test_an_action_of_one_moves_each_joint_by_its_step_size(case: BodyCase) -> N
                     expected[i] = np.clip(
                         start[i] + sign * joints.step_sizes[i], *joints.ranges[i]
                     )
+                    physics.set_joint_positions(expected)
+                    if physics.hand_position()[2] < 0:  # the skin stops it (the next test)
+                        physics.set_joint_positions(moved)
+                        assert 0 <= physics.hand_position()[2] <= 1e-11
+                        assert 0 <= (moved[i] - start[i]) * sign < joints.step_sizes[i]
+                        physics.set_joint_positions(start)
+                        continue
+                    physics.set_joint_positions(moved)
                     np.testing.assert_allclose(moved, expected, rtol=0, atol=1e-12)
                     if abs(moved[i] - start[i]) == pytest.approx(joints.step_sizes[i]):
                         full_steps[i, k] += 1
@@ -238,6 +246,39 @@ def test_joint_limits_clip_a_step(case: BodyCase) -> None:
 
 
 # -- the skin ----------------------------------------------------------------------------------
+
+
+@bodies
+def test_the_skin_stops_a_pressed_hand_and_lets_it_slide(case: BodyCase) -> None:
+    """A hand pressed on the skin (well inside the workspace) that is pushed further down stops
+    on the skin, as the paper's hand stops at height 0, and the rest of the move goes on: no
+    action is discarded, the hand never goes below the skin, and it slides over it."""
+    env = tasks.load(case.task, seed=0)
+    env.reset()
+    physics, grid = env.physics, env.physics.tactile_grid
+    rng = np.random.default_rng(0)
+    stopped, slid = 0, 0
+    for trial in range(40):
+        u, v = rng.uniform(0.3, 0.7) * grid.size[0], rng.uniform(0.3, 0.7) * grid.size[1]
+        put_hand(case, physics, u, v, 0.0)
+        for _ in range(5):
+            start_q, start = physics.joint_positions(), physics.hand_position()
+            action = rng.uniform(-1, 1, len(physics.controlled_joints))
+            joints = physics.controlled_joints
+            physics.set_joint_positions(
+                np.clip(start_q + joints.step_sizes * action, joints.low, joints.high)
+            )
+            free_height = physics.hand_position()[2]
+            physics.set_joint_positions(start_q)
+            env.step(action)
+            assert not env.task.action_discarded
+            height = physics.hand_position()[2]
+            assert height >= 0
+            if free_height < 0:  # a body whose joint limits do not stop it at the skin
+                assert height <= 1e-11
+            stopped += height <= 1e-11
+            slid += np.hypot(*(physics.hand_position() - start)[:2]) > 1e-4
+    assert stopped > 20 and slid > 150, (stopped, slid)
 
 
 @bodies
