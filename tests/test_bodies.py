@@ -258,7 +258,7 @@ def test_the_skin_stops_a_pressed_hand_and_lets_it_slide(case: BodyCase) -> None
     physics, grid = env.physics, env.physics.tactile_grid
     rng = np.random.default_rng(0)
     stopped, slid = 0, 0
-    for trial in range(40):
+    for _ in range(40):
         u, v = rng.uniform(0.3, 0.7) * grid.size[0], rng.uniform(0.3, 0.7) * grid.size[1]
         put_hand(case, physics, u, v, 0.0)
         for _ in range(5):

@@ -174,17 +174,19 @@ def arm5() -> Config:
     action space needs.
 
     - ``training.task = "sticker_reach_arm5"``.
-    - ``training.babbling_bias = (0, -0.3, 0, 0, 0)``: the cpu preset's downward bias of the
-      hand, on the joint that lowers it here (the shoulder's elevation, the second action, in
-      place of the paper's ``hand_height``), so the babbling hand rests on the skin as in
-      :func:`cpu`.
+    - ``training.babbling_bias = (0, -0.3, -0.1, 0, 0)``: the cpu preset's downward bias of the
+      hand, on the joints that lower it here (the shoulder's elevation and, a third as much, its
+      roll, in place of the paper's ``hand_height``), so the babbling hand rests on the skin as
+      in :func:`cpu`: over the grid it touches nearly always (tests/test_presets.py), and the
+      roll's bias is the smallest that does
+      (docs/experiments.md#2026-12-18-session-17-issue-20-the-5-joint-arm-kept-its-hand-off-the-skin).
     """
     base = cpu()
     return dataclasses.replace(
         base,
         preset="arm5",
         training=dataclasses.replace(
-            base.training, task="sticker_reach_arm5", babbling_bias=(0.0, -0.3, 0.0, 0.0, 0.0)
+            base.training, task="sticker_reach_arm5", babbling_bias=(0.0, -0.3, -0.1, 0.0, 0.0)
         ),
     )
 
