@@ -299,3 +299,37 @@ def test_bad_rates_and_places_say_what_they_take(capsys) -> None:
 def test_the_habituation_task_options_reach_the_environment() -> None:
     env = tasks.load("sticker_reach", sticker_position=(0.025, 0.015), reattach_after=3)
     assert env.task.sticker_position == (0.025, 0.015) and env.task.reattach_after == 3
+
+
+def test_a_run_that_never_removed_at_the_familiar_place_has_no_habituation_time() -> None:
+    """Habituation is the loss of a drive: a run that did not remove the sticker at the familiar
+    place before the stretch has none to lose, whatever its checks say."""
+    from selfprior_mj.habituation import figures
+
+    def episodes(removed: bool) -> list[dict]:
+        return [
+            {
+                "reached": removed,
+                "removed": removed,
+                "time_to_touch": 3,
+                "efe_at_attach": None,
+                "hand_at_attach_mm": [20.0, 15.0],
+            }
+        ] * 2
+
+    record = {
+        "run": "r",
+        "config": {"reach_window": 400, "behaviour": "babbler", "online": {"rate": 1e-3}},
+        "places": {"familiar": [0.025, 0.015]},
+        "stretch": {"attachments": []},
+        "self_prior": {"familiar": [0.0], "novel": [0.0], "clean": [0.0]},
+        "habituation_time": 0,
+    }
+    never = record | {
+        "before": {"familiar": episodes(False), "novel": episodes(True)},
+        "after": {"familiar": episodes(False), "novel": episodes(True)},
+    }
+    assert figures.summary(never)["habituation_time"] is None
+    assert "no drive" in figures.table([never])
+    lost = never | {"before": {"familiar": episodes(True), "novel": episodes(True)}}
+    assert figures.summary(lost)["habituation_time"] == 0

@@ -29,6 +29,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from selfprior_mj.habituation.protocol import HABITUATED
+
 __all__ = ["plot_profile", "plot_rate_sweep", "plot_stretch", "plot_tests", "summary", "table"]
 
 _FAMILIAR, _NOVEL = "tab:red", "tab:blue"
@@ -177,7 +179,10 @@ def summary(record: dict) -> dict:
     events = record["stretch"]["attachments"]
     out["attachments"] = len(events)
     out["removed"] = sum(e["time_to_removal"] is not None for e in events)
-    out["habituation_time"] = record["habituation_time"]
+    # Habituation is the loss of a drive: without removal at the familiar place before the
+    # stretch there is none to lose, and no habituation time.
+    out["drive_before"] = out["before/familiar/removal"] > HABITUATED
+    out["habituation_time"] = record["habituation_time"] if out["drive_before"] else None
     curve = record["self_prior"]
     for place in ("familiar", "novel"):
         for index, when in ((0, "start"), (-1, "end")):
@@ -235,7 +240,9 @@ def plot_rate_sweep(records: Sequence[dict], path: str | Path) -> Path:
         x = row["rate"] if row["rate"] > 0 else zero_at
         mark = marks[record["run"]]
         time = row["habituation_time"]
-        if time is None:
+        if not row["drive_before"]:
+            pass  # no drive to lose: no habituation time to draw
+        elif time is None:
             time_axis.scatter(
                 x,
                 record["config"]["stretch"],
@@ -315,7 +322,7 @@ def table(records: Sequence[dict]) -> str:
                     f"({_fmt(s[f'{block}/{place}/median_touch'])})"
                 )
             cells.append(" → ".join(parts))
-        cells.append(_fmt(s["habituation_time"]))
+        cells.append(_fmt(s["habituation_time"]) if s["drive_before"] else "no drive")
         for place in ("familiar", "novel"):
             cells.append(f"{_fmt(s[f'log_p/{place}/start'])} → {_fmt(s[f'log_p/{place}/end'])}")
         cells.append(_fmt(s["log_p/clean/change"]))

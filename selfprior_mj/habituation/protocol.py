@@ -207,7 +207,11 @@ def attachments(trace: EpisodeTrace, reach_window: int) -> list[dict]:
     return out
 
 
-def habituation_time(checks: list[dict], fraction: float = 0.5) -> int | None:
+HABITUATED = 0.5
+"""The removal rate at the familiar place at or below which the drive counts as gone."""
+
+
+def habituation_time(checks: list[dict], fraction: float = HABITUATED) -> int | None:
     """Step of the stretch at the first check at which the agent removes the sticker at the
     familiar place in at most ``fraction`` of its test episodes (``None``: at no check)."""
     for check in checks:
