@@ -51,9 +51,9 @@ def _stop_on_the_skin(physics: InfantPhysics, previous: np.ndarray, step: np.nda
     height comes from several joints has no such limit, and discarding the whole action (the
     workspace rule) would freeze a hand that presses on the skin. So the joints whose own move
     lowers the hand take a common fraction of their move, the largest that keeps the hand on or
-    above the skin (found by false position, to within :data:`_SKIN_TOLERANCE`); the other joints take their
-    full move. If the others alone take the hand below the skin, the pose is left below it and
-    the workspace rule discards the action.
+    above the skin (found by false position, to within :data:`_SKIN_TOLERANCE`); the other
+    joints take their full move. If the others alone take the hand below the skin, the pose is
+    left below it and the workspace rule discards the action.
     """
     joints = physics.controlled_joints
     height = float(physics.hand_position()[2])
