@@ -62,18 +62,15 @@ def _stop_on_the_skin(physics: InfantPhysics, previous: np.ndarray, step: np.nda
         physics.set_joint_positions(positions)
         return float(physics.hand_position()[2])
 
-    def clipped(positions: np.ndarray) -> np.ndarray:
-        return np.minimum(np.maximum(positions, joints.low), joints.high)
-
     start = height_at(previous)
     lowering = np.zeros(len(step), dtype=bool)
     for i in range(len(step)):
         alone = previous.copy()
         alone[i] += step[i]
-        lowering[i] = height_at(clipped(alone)) < start
+        lowering[i] = height_at(joints.clip(alone)) < start
     keep, scale = np.where(lowering, 0.0, step), np.where(lowering, step, 0.0)
     low, high = 0.0, 1.0  # fractions of the lowering move: height(low) >= 0 > height(high)
-    h_low, h_high = height_at(clipped(previous + keep)), height
+    h_low, h_high = height_at(joints.clip(previous + keep)), height
     if h_low < 0.0:
         return
     for _ in range(60):
@@ -81,12 +78,12 @@ def _stop_on_the_skin(physics: InfantPhysics, previous: np.ndarray, step: np.nda
             break
         t = low + (high - low) * h_low / (h_low - h_high)
         t = min(max(t, low + 1e-3 * (high - low)), high - 1e-3 * (high - low))
-        h = height_at(clipped(previous + keep + t * scale))
+        h = height_at(joints.clip(previous + keep + t * scale))
         if h >= 0.0:
             low, h_low = t, h
         else:
             high, h_high = t, h
-    height_at(clipped(previous + keep + low * scale))
+    height_at(joints.clip(previous + keep + low * scale))
 
 
 class StickerReach(base.Task):
@@ -194,11 +191,8 @@ class StickerReach(base.Task):
         if not np.isfinite(action).all():
             raise ValueError(f"action must be finite, got {action}")
         previous = physics.joint_positions()
-        # np.minimum/np.maximum rather than np.clip: the same result at a third of the cost.
         step = joints.step_sizes * np.minimum(np.maximum(action, -1.0), 1.0)
-        physics.set_joint_positions(
-            np.minimum(np.maximum(previous + step, joints.low), joints.high)
-        )
+        physics.set_joint_positions(joints.clip(previous + step))
         if physics.hand_position()[2] < _BELOW_SKIN:
             _stop_on_the_skin(physics, previous, step)
         self._action_discarded = not self.pose_is_valid(physics)

@@ -92,6 +92,12 @@ class ControlledJoints:
         """Upper joint limits, ``(n,)``."""
         return self.ranges[:, 1]
 
+    def clip(self, positions: np.ndarray) -> np.ndarray:
+        """``positions`` clipped to the joint ranges."""
+        # np.minimum/np.maximum rather than np.clip: the same result at a third of the cost,
+        # which counts in the task's every step.
+        return np.minimum(np.maximum(positions, self.ranges[:, 0]), self.ranges[:, 1])
+
 
 class InfantPhysics(dm_mujoco.Physics):
     """Physics of an infant body with a tactile forearm.

@@ -44,9 +44,16 @@ def _save(fig: plt.Figure, path: str | Path) -> Path:
 
 
 def _markers(records: Sequence[dict]) -> dict[str, str]:
-    """One marker per training run (a run's records at several rates share it)."""
+    """One marker per training run, in the records' order (a run's records at several rates
+    share it)."""
     runs = dict.fromkeys(r["run"] for r in records)
     return {run: m for run, m in zip(runs, "osD^vP*X" * 4, strict=False)}
+
+
+def _legend_runs(axis: plt.Axes, marks: dict[str, str]) -> None:
+    """Empty black markers naming each training run, for ``axis``'s legend."""
+    for run, mark in marks.items():
+        axis.plot([], [], color="k", marker=mark, ls="", label=run)
 
 
 def _check_series(record: dict, place: str, key: str) -> tuple[np.ndarray, np.ndarray]:
@@ -92,8 +99,7 @@ def plot_stretch(records: Sequence[dict], path: str | Path) -> Path:
     axes[0].axhline(0, color="grey", lw=0.8)
     axes[0].plot([], [], color=_FAMILIAR, label="sticker at the familiar place")
     axes[0].plot([], [], color=_NOVEL, ls="--", label="sticker at the novel place")
-    for run in dict.fromkeys(r["run"] for r in records):
-        axes[0].plot([], [], color="k", marker=marks[run], ls="", label=run)
+    _legend_runs(axes[0], marks)
     axes[0].set_ylabel("log p(sticker) - log p(clean)\n(nats)")
     axes[0].legend(fontsize=7, ncol=2)
     axes[1].set_ylabel("removal rate\nat the checks")
@@ -240,18 +246,11 @@ def plot_rate_sweep(records: Sequence[dict], path: str | Path) -> Path:
         x = row["rate"] if row["rate"] > 0 else zero_at
         mark = marks[record["run"]]
         time = row["habituation_time"]
-        if not row["drive_before"]:
-            pass  # no drive to lose: no habituation time to draw
-        elif time is None:
-            time_axis.scatter(
-                x,
-                record["config"]["stretch"],
-                marker=mark,
-                facecolors="none",
-                edgecolors="k",
-                s=30,
-            )
-        else:
+        # A run with no drive before the stretch has no habituation time to draw.
+        if row["drive_before"] and time is None:
+            stretch = record["config"]["stretch"]
+            time_axis.scatter(x, stretch, marker=mark, facecolors="none", edgecolors="k", s=30)
+        elif row["drive_before"]:
             time_axis.scatter(x, time, marker=mark, color="k", s=24)
         for place, colour in (("familiar", _FAMILIAR), ("novel", _NOVEL)):
             density_axis.scatter(x, row[f"log_p/{place}/end"], marker=mark, color=colour, s=24)
@@ -260,8 +259,7 @@ def plot_rate_sweep(records: Sequence[dict], path: str | Path) -> Path:
         hand = [h for h in hand if h is not None]
         if hand:
             hand_axis.scatter(x, np.median(hand), marker=mark, color="k", s=24)
-    for run in dict.fromkeys(r["run"] for r in records):
-        time_axis.scatter([], [], marker=marks[run], color="k", label=run)
+    _legend_runs(time_axis, marks)
     time_axis.legend(fontsize=7, title="training run", title_fontsize=7)
     time_axis.set_ylabel("habituation time (steps;\nopen: none in the stretch)")
     density_axis.axhline(0, color="grey", lw=0.8)

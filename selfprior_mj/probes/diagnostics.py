@@ -293,7 +293,7 @@ def _step_joints(physics, action: np.ndarray) -> None:
     (without its workspace rule): for probes that try a move and set the pose back."""
     joints = physics.controlled_joints
     physics.set_joint_positions(
-        np.clip(physics.joint_positions() + joints.step_sizes * action, joints.low, joints.high)
+        joints.clip(physics.joint_positions() + joints.step_sizes * action)
     )
 
 

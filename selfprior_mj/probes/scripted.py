@@ -27,9 +27,7 @@ def lattice_step_towards(
     start = physics.joint_positions()
     best, best_distance = np.zeros(len(joints)), math.inf
     for action in lattice:
-        physics.set_joint_positions(
-            np.clip(start + joints.step_sizes * action, joints.low, joints.high)
-        )
+        physics.set_joint_positions(joints.clip(start + joints.step_sizes * action))
         if task.pose_is_valid(physics):
             u, v, w = physics.hand_position()
             # a hair of effort cost: among equally close poses, the smallest move
