@@ -7,10 +7,9 @@ import json
 
 import pytest
 
-from selfprior_mj import tasks
-from selfprior_mj.babbling import UniformBabbling
 from selfprior_mj.config import Config, apply_overrides, debug, paper, preset
 from selfprior_mj.efe import PrivilegedDistance, learned_cost_for
+from selfprior_mj.probes.babbling import where_the_hand_rests
 
 # -- the paper's sizes -------------------------------------------------------------------------
 
@@ -103,18 +102,6 @@ def test_the_presets_babbling_rests_the_hand_on_the_skin(name: str) -> None:
     touches (height within the tactile range) nearly always: a pressed touch is familiar to the
     self-prior, and a sticker under the hand is covered (the ``cpu`` preset's reason for the
     bias, which a body with more joints must meet through the joints that lower its hand)."""
-    training = preset(name).training
-    over, touching = 0, 0
-    for seed in range(4):
-        env = tasks.load(training.task, seed=seed, episode_length=500)
-        babble = UniformBabbling(env.action_spec(), seed, training.babbling_bias)
-        time_step = env.reset()
-        grid = env.physics.tactile_grid
-        while not time_step.last():
-            time_step = env.step(babble(time_step))
-            u, v, w = env.physics.hand_position()
-            if grid.contains(u, v):
-                over += 1
-                touching += w < grid.touch_range
-    assert over > 200
-    assert touching / over >= 0.9, f"{touching} of {over} frames over the grid touch"
+    rest = where_the_hand_rests(preset(name).training, seeds=range(4))
+    assert rest.frames > 200
+    assert rest.touching >= 0.9, rest.describe()

@@ -3,6 +3,11 @@ draws and keeps, scripted reaches, and planning on the model."""
 
 from __future__ import annotations
 
+import dataclasses
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -11,6 +16,7 @@ from conftest import place_hand
 from selfprior_mj import tasks
 from selfprior_mj.config import preset
 from selfprior_mj.evaluation import ProtocolConfig, run_protocol, score
+from selfprior_mj.probes.babbling import where_the_hand_rests
 from selfprior_mj.probes.diagnostics import (
     FRAME_TYPES,
     _frame_type,
@@ -186,3 +192,44 @@ def test_the_imagination_probe_reads_the_decoded_sticker_where_the_hand_left_it(
     assert result["episodes"] == 2
     assert result["posterior"] == result["still"] == result["moved"] == drawn
     assert result["moved_to_mm"] > 15.0 + 5.0
+
+
+# -- where the babbling hand rests ---------------------------------------------------------------
+
+
+def test_where_the_hand_rests_script_reports_the_rest_and_the_babbler() -> None:
+    """``scripts/where_the_hand_rests.py`` (``docs/bodies.md``, step 8) runs on a preset with an
+    override and prints the hand's rest and the training babbler's figures."""
+    script = Path(__file__).resolve().parent.parent / "scripts" / "where_the_hand_rests.py"
+    result = subprocess.run(
+        [
+            sys.executable,
+            str(script),
+            "--preset",
+            "arm5",
+            "--set",
+            "training.babbling_bias=0,-0.3,0,0,0",
+            "--seeds",
+            "1",
+            "--eval-seeds",
+            "1",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=True,
+    )
+    assert "babbling bias (0.0, -0.3, 0.0, 0.0, 0.0)" in result.stdout
+    assert "touching" in result.stdout and "training babbler: reach_rate" in result.stdout
+
+
+def test_a_higher_hand_touches_less() -> None:
+    """The rest follows the bias: lifting the babbling hand (a positive bias on the paper's
+    height joint) leaves it pressing far less often than the ``cpu`` preset's downward bias."""
+    training = preset("cpu").training
+    down = where_the_hand_rests(training, seeds=range(2))
+    up = where_the_hand_rests(
+        dataclasses.replace(training, babbling_bias=(0.0, 0.0, 0.3)), range(2)
+    )
+    assert down.touching >= 0.9 and up.touching < 0.5, (down.describe(), up.describe())
+    assert down.height_percentiles[2] < up.height_percentiles[2]

@@ -6,7 +6,8 @@ of the loop. None of this reaches training; the training core never imports it.
   sticker the world model draws and keeps in imagination, EFE along scripted reaches;
 - :mod:`~selfprior_mj.probes.scripted`: scripted reachers that read the true state;
 - :mod:`~selfprior_mj.probes.planning`: model-predictive control on the learned model;
-- :mod:`~selfprior_mj.probes.offline`: the actor and utility trained alone on frozen models.
+- :mod:`~selfprior_mj.probes.offline`: the actor and utility trained alone on frozen models;
+- :mod:`~selfprior_mj.probes.babbling`: where a body's babbling hand rests, before any training.
 
 :func:`periodic` and :func:`final` are the one hook by which a training run asks for them
 (``selfprior-mj train --probes``): the first during training, beside each periodic evaluation,
