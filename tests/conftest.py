@@ -4,6 +4,7 @@ fresh debug-preset agent with a tiny batch to update it on."""
 from __future__ import annotations
 
 import functools
+import itertools
 import math
 
 import numpy as np
@@ -54,6 +55,30 @@ def place_hand(physics: InfantPhysics, u: float, v: float, height: float) -> Non
     """Puts the hand over grid point ``(u, v)`` at ``height`` (m) above the skin."""
     shoulder, elbow = inverse_kinematics(physics, u, v)
     physics.set_joint_positions(np.array([shoulder, elbow, height]))
+
+
+_LATTICE_3 = np.array(list(itertools.product((-1.0, 0.0, 1.0), repeat=3)))
+
+
+def greedy_towards_sticker(env) -> np.ndarray:
+    """A privileged scripted reacher's action on the paper's body: of the 27 actions in
+    {-1, 0, 1}^3, the one whose valid pose brings the hand closest to the sticker (the first of
+    equals; no move before the sticker is on). The pose is left as it was."""
+    task, physics = env.task, env.physics
+    if not task.sticker_attached:
+        return np.zeros(3)
+    joints, pose = physics.controlled_joints, physics.joint_positions()
+    best, best_distance = np.zeros(3), math.inf
+    for action in _LATTICE_3:
+        physics.set_joint_positions(
+            np.clip(pose + joints.step_sizes * action, joints.low, joints.high)
+        )
+        if task.pose_is_valid(physics):
+            distance = task.hand_to_sticker_distance(physics)
+            if distance < best_distance - 1e-12:
+                best, best_distance = action, distance
+    physics.set_joint_positions(pose)
+    return best
 
 
 @functools.cache

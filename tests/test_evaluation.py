@@ -5,7 +5,6 @@ the reaching video with its live EFE trace."""
 from __future__ import annotations
 
 import csv
-import itertools
 import json
 import math
 import shutil
@@ -14,6 +13,7 @@ import imageio.v3 as iio
 import numpy as np
 import pytest
 import torch
+from conftest import greedy_towards_sticker
 from PIL import Image
 
 from selfprior_mj import tasks
@@ -59,8 +59,6 @@ class _Greedy:
     brings the hand closest to the sticker (none before the sticker is on). It reports a fake EFE:
     50 with no sticker, 50 + the distance in mm with one."""
 
-    CANDIDATES = np.array(list(itertools.product((-1.0, 0.0, 1.0), repeat=3)))
-
     def __init__(self, env) -> None:
         self.env = env
         self.expected_free_energy: dict[str, float] = {}
@@ -70,20 +68,7 @@ class _Greedy:
         distance = task.hand_to_sticker_distance(physics)
         total = 50.0 if math.isnan(distance) else 50.0 + 1e3 * distance
         self.expected_free_energy = {"total": total, "self_prior": 1.0}
-        if not task.sticker_attached:
-            return np.zeros(3)
-        joints, q = physics.controlled_joints, physics.joint_positions()
-        best, best_distance = np.zeros(3), math.inf
-        for action in self.CANDIDATES:
-            physics.set_joint_positions(
-                np.clip(q + joints.step_sizes * action, joints.low, joints.high)
-            )
-            if task.pose_is_valid(physics):
-                d = task.hand_to_sticker_distance(physics)
-                if d < best_distance - 1e-12:
-                    best, best_distance = action, d
-        physics.set_joint_positions(q)
-        return best
+        return greedy_towards_sticker(self.env)
 
 
 def _config(**changes) -> ProtocolConfig:

@@ -26,11 +26,10 @@ link lengths, joint ranges, steps, radii, tactile grid, reach and removal rules)
 
 from __future__ import annotations
 
-import itertools
-
 import numpy as np
 import pytest
 import torch
+from conftest import greedy_towards_sticker
 from paper_frames import frame_self_prior, run_episode
 
 from selfprior_mj import tasks
@@ -57,26 +56,7 @@ class _AccurateWorldModel:
 
 
 def _reacher(env):
-    task, physics = env.task, env.physics
-    candidates = np.array(list(itertools.product((-1.0, 0.0, 1.0), repeat=3)))
-
-    def act(time_step) -> np.ndarray:
-        if not task.sticker_attached:
-            return np.zeros(3)
-        joints, pose = physics.controlled_joints, physics.joint_positions()
-        best, best_distance = np.zeros(3), np.inf
-        for action in candidates:
-            physics.set_joint_positions(
-                np.clip(pose + joints.step_sizes * action, joints.low, joints.high)
-            )
-            if task.pose_is_valid(physics):
-                distance = task.hand_to_sticker_distance(physics)
-                if distance < best_distance - 1e-12:
-                    best, best_distance = action, distance
-        physics.set_joint_positions(pose)
-        return best
-
-    return act
+    return lambda time_step: greedy_towards_sticker(env)
 
 
 @pytest.fixture(scope="module")
