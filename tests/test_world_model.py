@@ -82,7 +82,7 @@ def test_free_nats_over_steps_or_over_the_batch_by_hand() -> None:
         kl = torch.tensor([1.0, 5.0], requires_grad=True)
         loss = free_nats(kl, 2.0, over)
         loss.backward()
-        assert float(loss) == value
+        assert loss.item() == value
         assert kl.grad.tolist() == grad
     kl = torch.tensor([1.0, 2.0], requires_grad=True)
     free_nats(kl, 2.0, "batch").backward()  # mean 1.5 < 2: no gradient at all
