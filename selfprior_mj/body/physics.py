@@ -94,8 +94,8 @@ class ControlledJoints:
 
     def clip(self, positions: np.ndarray) -> np.ndarray:
         """``positions`` clipped to the joint ranges."""
-        # np.minimum/np.maximum rather than np.clip: the same result at a third of the cost,
-        # which counts in the task's every step.
+        # np.minimum/np.maximum rather than np.clip: the same result with less overhead on
+        # these few-element arrays, which counts in the task's every step.
         return np.minimum(np.maximum(positions, self.ranges[:, 0]), self.ranges[:, 1])
 
 
