@@ -230,10 +230,15 @@ def test_contact_tells_a_dithering_hand_from_one_that_settles_beside_the_sticker
     dither = _trace([0, 0, 7, 0, 7, 0, 7, 0, 7, 0, 7, 0])
     assert dither.outcome(10) == {"reached_at": 1, "removed_at": None}
     # every step of the window turns back but the first, whose previous step was no move
+    # Every exit from reach (out at 3, 5, 7, 9) is back in reach a step later; the exit at 11
+    # has no step after it in the window and is not counted.
     assert dither.contact(10) == {
         "closest_mm": pytest.approx(5.0),
         "longest_in_reach": 1,
         "reversals": pytest.approx(9 / 10),
+        "near_reversals": pytest.approx(9 / 10),
+        "exits_from_reach": 4,
+        "returns_next_step": 4,
     }
     # Sliding in and staying: 12, 11, 10.5 mm away, then in reach for the 8 steps left.
     settle = _trace([0, 0, 1, 1.5, 3, 4, 5, 5, 5, 5, 5, 5])
@@ -242,14 +247,44 @@ def test_contact_tells_a_dithering_hand_from_one_that_settles_beside_the_sticker
         "closest_mm": pytest.approx(7.0),
         "longest_in_reach": 8,
         "reversals": 0.0,
+        "near_reversals": 0.0,
+        "exits_from_reach": 0,
+        "returns_next_step": 0,
     }
-    # The window bounds all three: 3 steps after attachment the hand has only just come in reach.
+    # The window bounds them all: 3 steps after attachment the hand has only just come in reach.
     assert settle.contact(3) == {
         "closest_mm": pytest.approx(9.0),
         "longest_in_reach": 1,
         "reversals": 0.0,
+        "near_reversals": 0.0,
+        "exits_from_reach": 0,
+        "returns_next_step": 0,
     }
     assert _trace([0, 0, 0], attach_step=None).contact(10)["reversals"] is None
+
+
+def test_contact_counts_the_dither_near_the_sticker_apart_from_the_dither_elsewhere() -> None:
+    """The same back-and-forth 35-42 mm from the sticker turns back as often, but never within
+    twice the reach distance (20 mm), so it is no dither at the sticker; a touch that moves on
+    exits reach once and does not come back."""
+    far = _trace([-30, -30, -23, -30, -23, -30, -23, -30, -23, -30, -23, -30])
+    assert far.contact(10)["reversals"] == pytest.approx(9 / 10)
+    assert far.contact(10)["near_reversals"] is None
+    assert far.contact(10)["exits_from_reach"] == 0
+    # Near but out of reach (12 <-> 17 mm): the dither at the sticker, with no touch to leave.
+    hover = _trace([0, 0, -5, 0, -5, 0, -5, 0, -5, 0, -5, 0])
+    assert hover.contact(10)["near_reversals"] == pytest.approx(9 / 10)
+    assert hover.contact(10)["exits_from_reach"] == 0
+    # Passing through: in reach at steps 5 to 8 (7, 6, 2, 8 mm from it), then on and away.
+    through = _trace([0, 0, 0, 0, 0, 5, 6, 10, 20, 30, 40, 50])
+    assert through.contact(10) == {
+        "closest_mm": pytest.approx(2.0),
+        "longest_in_reach": 4,
+        "reversals": 0.0,
+        "near_reversals": 0.0,
+        "exits_from_reach": 1,
+        "returns_next_step": 0,
+    }
 
 
 def test_places_and_rest_groups_find_where_a_hand_comes_to_rest() -> None:
@@ -341,6 +376,8 @@ def test_intervals_contain_their_point_estimates() -> None:
             "efe_after_removal": None,
             "hand_at_attach_mm": [9.0 + float(g), 14.0],
             "hand_at_end_mm": [50.0, 9.0] if r else [50.0 + 20 * float(g > 0.5), 9.0],
+            "exits_from_reach": 3 if r else 0,
+            "returns_next_step": 2 if r else 0,
         }
         for r, t, g, e in zip(
             rng.random(20) < 0.6,
@@ -378,6 +415,12 @@ def test_intervals_contain_their_point_estimates() -> None:
         "n": 0,
     }
     assert summary["time_to_removal_censored"]["n"] == 20
+    # the exits from reach are pooled over episodes, not averaged per episode
+    reached = sum(m["reached"] for m in metrics)
+    assert (summary["returns_next_step"]["k"], summary["returns_next_step"]["n"]) == (
+        2 * reached,
+        3 * reached,
+    )
 
 
 # -- a tiny trained run: outputs, command line, video ------------------------------------------

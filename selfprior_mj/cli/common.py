@@ -122,6 +122,11 @@ def protocol_line(policy: str, s: dict) -> str:
             f"\n          closest to the sticker {_interval(s['closest_mm'])} mm (mean), turning "
             f"back on {_interval(s['reversals'], 100, '%')} of steps"
         )
+        if s.get("near_reversals", {}).get("n"):
+            line += f" ({_interval(s['near_reversals'], 100, '%')} near the sticker)"
+        if s.get("returns_next_step", {}).get("n"):
+            r = s["returns_next_step"]
+            line += f"; back in reach a step after {r['k']} of {r['n']} exits from it"
     if s["efe_before_attach"]["n"]:
         line += (
             f"\n          EFE before {_interval(s['efe_before_attach'])}, sticker on "

@@ -108,27 +108,49 @@ class EpisodeTrace:
           previous one (both over 0.5 mm and more than 120 degrees apart). A hand that dithers
           back and forth, in reach on one step and out on the next, scores near 1; uniform
           random babbling about 1/3; a hand that keeps still or moves smoothly near 0.
+        - ``near_reversals``: the same share over the steps taken from within twice the reach
+          distance of the sticker (``None``: the hand never came that near): the dither that
+          keeps a touch from becoming a removal, apart from how the hand moves elsewhere;
+        - ``exits_from_reach``: how often the hand left reach with the sticker still on (and
+          the window two steps longer), and ``returns_next_step``: how many of those exits
+          were back in reach one step later. A hand that hops across the edge of reach returns
+          after nearly every exit; one that touches and moves on, after few.
         """
         if self.attach_step is None:
-            return {"closest_mm": None, "longest_in_reach": 0, "reversals": None}
+            return {
+                "closest_mm": None,
+                "longest_in_reach": 0,
+                "reversals": None,
+                "near_reversals": None,
+                "exits_from_reach": 0,
+                "returns_next_step": 0,
+            }
         _, window, touch, _ = self._touches(reach_window)
         distance = np.where(window, self.distance, np.nan)
         closest = float(np.nanmin(distance)) if np.isfinite(distance).any() else None
+        inside = window & touch
         longest = run = 0
-        for inside in window & touch:
-            run = run + 1 if inside else 0
+        for flag in inside:
+            run = run + 1 if flag else 0
             longest = max(longest, run)
         step = np.diff(self.hand[:, :2], axis=0)  # step[t - 1]: the move into observation t
         length = np.linalg.norm(step, axis=1)
         moved = (length[1:] > 5e-4) & (length[:-1] > 5e-4)
         with np.errstate(invalid="ignore", divide="ignore"):
             cosine = (step[1:] * step[:-1]).sum(1) / (length[1:] * length[:-1])
-        turned = moved & (cosine < -0.5)
+        turned = moved & (cosine < -0.5)  # turned[t - 1]: the move out of observation t
         counted = window[2:]
+        with np.errstate(invalid="ignore"):
+            near = counted & (self.distance[1:-1] <= 2 * self.reach_distance)
+        # an exit: in reach at t, out at t + 1 with the sticker still on, t + 2 in the window
+        exit_ = inside[:-2] & ~touch[1:-1] & self.attached[1:-1] & window[2:]
         return {
             "closest_mm": None if closest is None else 1000 * closest,
             "longest_in_reach": int(longest),
             "reversals": float(turned[counted].mean()) if counted.any() else None,
+            "near_reversals": float(turned[near].mean()) if near.any() else None,
+            "exits_from_reach": int(exit_.sum()),
+            "returns_next_step": int((exit_ & touch[2:]).sum()),
         }
 
     def places(self, reach_window: int) -> dict:

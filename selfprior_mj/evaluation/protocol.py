@@ -21,8 +21,10 @@ current state; absent for the random policy), the hand position, whether the sti
   that a babbler which rests the hand on the skin does not earn by chance as easily as reach
   within 400;
 - **how the hand moved about the sticker** (why a sticker stays on): the closest 3-D distance,
-  the longest run of consecutive steps in reach, and the share of steps on which the hand turns
-  back on its previous step (:meth:`~selfprior_mj.evaluation.episode.EpisodeTrace.contact`);
+  the longest run of consecutive steps in reach, the share of steps on which the hand turns
+  back on its previous step (all of them, and those near the sticker), and how often a hand that
+  leaves reach is back in it a step later
+  (:meth:`~selfprior_mj.evaluation.episode.EpisodeTrace.contact`);
 - **mean EFE** (the agent's total) before attachment, while the sticker is on, and after removal:
   Fig. 8b's claim is that EFE rises when the sticker goes on and falls back when it comes off.
 
@@ -204,7 +206,8 @@ def episode_metrics(trace: EpisodeTrace, reach_window: int = 400, quick_window: 
     attachment or ``None``), ``on_grid`` (fraction of steps ending with the hand over the grid),
     ``start_on_arm`` (whether the hand touched the arm at the first observation showing the
     sticker, ``None`` without attachment: §4.2's agent reached "even when the right hand was not
-    initially touching the arm"), ``closest_mm``, ``longest_in_reach`` and ``reversals``
+    initially touching the arm"), ``closest_mm``, ``longest_in_reach``, ``reversals``, ``near_reversals``,
+    ``exits_from_reach`` and ``returns_next_step``
     (:meth:`~selfprior_mj.evaluation.episode.EpisodeTrace.contact`), ``hand_at_attach_mm`` and
     ``hand_at_end_mm`` (:meth:`~selfprior_mj.evaluation.episode.EpisodeTrace.places`), and
     ``efe_before_attach``, ``efe_while_attached``, ``efe_after_removal``: the mean
@@ -373,11 +376,16 @@ def aggregate(
     (:func:`~selfprior_mj.evaluation.episode.home_spread_mm`), and ``unreached_rest_groups``,
     the 6 mm groups the never-reached episodes end in
     (:func:`~selfprior_mj.evaluation.episode.rest_groups`). A policy has its place per run:
-    read these in ``per_run``; pooled over runs they mix the runs' places.
+    read these in ``per_run``; pooled over runs they mix the runs' places. How the hand
+    dithers at the sticker: ``near_reversals`` (a mean over episodes) and ``returns_next_step``,
+    the share of all exits from reach, pooled, that were back in reach one step later.
     """
 
     def stat(values: list[float | None]) -> dict:
         return _stat(values, confidence, resamples)
+
+    exits = sum(m.get("exits_from_reach", 0) for m in metrics)
+    returns = sum(m.get("returns_next_step", 0) for m in metrics)
 
     def rates(group: list[dict]) -> dict:
         return {
@@ -400,6 +408,8 @@ def aggregate(
         "on_grid": stat([m["on_grid"] for m in metrics]),
         "closest_mm": stat([m.get("closest_mm") for m in metrics]),
         "reversals": stat([m.get("reversals") for m in metrics]),
+        "near_reversals": stat([m.get("near_reversals") for m in metrics]),
+        "returns_next_step": _rate([True] * returns + [False] * (exits - returns), confidence),
         "home_spread_mm": home_spread_mm(
             [m["hand_at_attach_mm"] for m in metrics if m.get("hand_at_attach_mm")]
         ),
@@ -616,7 +626,8 @@ def score(make_policy: MakePolicy, config: ProtocolConfig | None = None) -> dict
 
 def headline(summary: dict) -> dict[str, float | None]:
     """The scalar figures of an :func:`aggregate`: each rate, the median time to touch, and the
-    means of the fraction of steps over the grid, the closest approach and the turning back.
+    means of the fraction of steps over the grid, the closest approach and the turning back
+    (everywhere, and near the sticker).
 
     >>> headline({"reach_rate": {"rate": 0.5}, "median_time_to_touch": 12.0,
     ...           "on_grid": {"mean": 0.7}})
@@ -627,7 +638,7 @@ def headline(summary: dict) -> dict[str, float | None]:
     }
     if "median_time_to_touch" in summary:
         out["median_time_to_touch"] = summary["median_time_to_touch"]
-    for name in ("on_grid", "closest_mm", "reversals"):
+    for name in ("on_grid", "closest_mm", "reversals", "near_reversals"):
         if name in summary:
             out[name] = summary[name]["mean"]
     return out
