@@ -3,11 +3,12 @@ by row, and overrides parse or say what is valid."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import pytest
 
-from selfprior_mj.config import Config, apply_overrides, debug, paper, preset
+from selfprior_mj.config import Config, TrainingConfig, apply_overrides, debug, paper, preset
 from selfprior_mj.efe import PrivilegedDistance, learned_cost_for
 from selfprior_mj.probes.babbling import where_the_hand_rests
 
@@ -105,3 +106,17 @@ def test_the_presets_babbling_rests_the_hand_on_the_skin(name: str) -> None:
     rest = where_the_hand_rests(preset(name).training, seeds=range(4))
     assert rest.frames > 200
     assert rest.touching >= 0.9, rest.describe()
+
+
+def test_the_arm5_preset_is_cpu_but_for_the_task_the_bias_and_the_schedule() -> None:
+    """``arm5`` changes from ``cpu`` only what its docstring lists: the task, the babbling bias
+    on the joints that lower this arm's hand, and 1200 episodes in place of 800."""
+    cpu_, arm = preset("cpu"), preset("arm5")
+    changed = {
+        name
+        for name in TrainingConfig.__dataclass_fields__
+        if getattr(cpu_.training, name) != getattr(arm.training, name)
+    }
+    assert changed == {"task", "babbling_bias", "episodes"}
+    assert (arm.training.task, arm.training.episodes) == ("sticker_reach_arm5", 1200)
+    assert dataclasses.replace(arm, preset="cpu", training=cpu_.training) == cpu_

@@ -180,13 +180,20 @@ def arm5() -> Config:
       in :func:`cpu`: over the grid it touches nearly always (tests/test_presets.py), and the
       roll's bias is the smallest that does
       (docs/experiments.md#2026-12-18-session-17-issue-20-the-5-joint-arm-kept-its-hand-off-the-skin).
+    - ``training.episodes = 1200``: with five joints the actor's mean action at a touched
+      sticker first learns a two-step cycle across the edge of reach, and it takes the longer
+      schedule for the touch to become a removal on every training seed
+      (docs/experiments.md#2026-12-21-session-20-issue-20-the-5-joint-arm-at-1200-episodes).
     """
     base = cpu()
     return dataclasses.replace(
         base,
         preset="arm5",
         training=dataclasses.replace(
-            base.training, task="sticker_reach_arm5", babbling_bias=(0.0, -0.3, -0.1, 0.0, 0.0)
+            base.training,
+            task="sticker_reach_arm5",
+            babbling_bias=(0.0, -0.3, -0.1, 0.0, 0.0),
+            episodes=1200,
         ),
     )
 
