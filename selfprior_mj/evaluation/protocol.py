@@ -206,8 +206,8 @@ def episode_metrics(trace: EpisodeTrace, reach_window: int = 400, quick_window: 
     attachment or ``None``), ``on_grid`` (fraction of steps ending with the hand over the grid),
     ``start_on_arm`` (whether the hand touched the arm at the first observation showing the
     sticker, ``None`` without attachment: §4.2's agent reached "even when the right hand was not
-    initially touching the arm"), ``closest_mm``, ``longest_in_reach``, ``reversals``, ``near_reversals``,
-    ``exits_from_reach`` and ``returns_next_step``
+    initially touching the arm"), ``closest_mm``, ``longest_in_reach``, ``reversals``,
+    ``near_reversals``, ``exits_from_reach`` and ``returns_next_step``
     (:meth:`~selfprior_mj.evaluation.episode.EpisodeTrace.contact`), ``hand_at_attach_mm`` and
     ``hand_at_end_mm`` (:meth:`~selfprior_mj.evaluation.episode.EpisodeTrace.places`), and
     ``efe_before_attach``, ``efe_while_attached``, ``efe_after_removal``: the mean
