@@ -28,6 +28,7 @@ LITERAL_FIELDS = [
 def test_every_field_with_a_fixed_set_of_values_is_a_literal() -> None:
     assert {f"{s}.{name}": valid for s, name, valid in LITERAL_FIELDS} == {
         "rssm.free_nats_over": ("step", "batch"),
+        "rssm.likelihood_std": ("fixed", "calibrated"),
         "self_prior.episodes": ("all", "random"),
         "self_prior.modalities": ("touch+proprioception", "touch", "proprioception"),
         "actor_critic.inputs": ("stochastic", "full"),

@@ -27,6 +27,7 @@ __all__ = [
     "EFEConfig",
     "EncoderConfig",
     "FreeNatsOver",
+    "LikelihoodStd",
     "Modalities",
     "RSSMConfig",
     "SelfPriorConfig",
@@ -37,6 +38,8 @@ __all__ = [
 
 FreeNatsOver = Literal["step", "batch"]
 """Where the free nats clamp the KL (``RSSMConfig.free_nats_over``)."""
+LikelihoodStd = Literal["fixed", "calibrated"]
+"""How the likelihood's standard deviations are set (``RSSMConfig.likelihood_std``)."""
 SelfPriorEpisodes = Literal["all", "random"]
 """Which replay episodes the self-prior learns from (``SelfPriorConfig.episodes``)."""
 Modalities = Literal["touch+proprioception", "touch", "proprioception"]
@@ -136,6 +139,18 @@ class RSSMConfig:
     """Standard deviation of the Gaussian likelihood of proprioception in Eq. 20, in normalised
     units ([-1, 1] over each joint's range). The paper does not give it; 1.0 is the unit
     variance of Dreamer's decoders."""
+    likelihood_std: LikelihoodStd = "fixed"
+    """How each modality's likelihood standard deviation is set: ``fixed``, ``tactile_std`` and
+    ``proprioception_std``; ``calibrated``, the sigma-VAE's optimal value (Rybkin et al., 2021),
+    the root of the batch's mean squared reconstruction error of that modality (gradient
+    stopped, at least ``min_likelihood_std``), recomputed every update. A calibrated modality's
+    residuals weigh in inverse proportion to how well the whole modality is already predicted,
+    so a small unpredicted patch (the sticker on an otherwise reconstructed skin) is not
+    outweighed by the KL. The paper does not say; it follows Dreamer's unit variance."""
+    min_likelihood_std: float = 0.01
+    """The floor of a calibrated standard deviation (in the modality's units: taxel intensity
+    in [0, 1], normalised joint position), so that a perfectly predicted batch does not make the
+    weight infinite. Unused with ``likelihood_std = "fixed"``."""
     lr: float = 1e-3
     """AdamW learning rate alpha_phi (Table 3, "Learning rate" and "Network optimizer")."""
 

@@ -8,7 +8,9 @@ r"""The RSSM of §3.2 (Eq. 13) and Appendix A.2.2, trained by Eq. 20
 - Likelihood :math:`p_\phi(o_t | h_t, s_t)`: a linear layer maps :math:`[h_t, s_t]` to the
   embedded observation :math:`\hat o_t`, which the decoders turn into tactile and proprioceptive
   means: Gaussians of standard deviation ``tactile_std`` for each taxel and ``proprioception_std``
-  for the normalised joint positions (see :class:`~selfprior_mj.config.RSSMConfig`).
+  for the normalised joint positions, or, with ``likelihood_std = "calibrated"``, of each
+  modality's batch root mean squared error (the sigma-VAE's calibrated decoder; see
+  :class:`~selfprior_mj.config.RSSMConfig`).
 
 Pairing: the action fed with observation :math:`o_t` is :math:`a_{t-1}`, the action that led to
 it (replay stores it that way; zero at an episode's first step, where the state also restarts).
@@ -240,10 +242,12 @@ class WorldModel(nn.Module):
         embeddings = self.encoder(batch["tactile"], batch["proprioception"])
         posterior, prior = self.rssm.observe(embeddings, batch["prev_action"], batch["is_first"])
         tactile, proprioception = self.decode(posterior)
-        tau = self.config.tactile_std
-        tactile_nll = 0.5 * ((tactile - batch["tactile"]) / tau).square().sum((-2, -1))
-        sigma = self.config.proprioception_std
-        proprio_nll = 0.5 * ((proprioception - batch["proprioception"]) / sigma).square().sum(-1)
+        tactile_nll, tau = self._gaussian_nll(
+            tactile, batch["tactile"], self.config.tactile_std, (-2, -1)
+        )
+        proprio_nll, sigma = self._gaussian_nll(
+            proprioception, batch["proprioception"], self.config.proprioception_std, (-1,)
+        )
         kl = kl_divergence(posterior.distribution, prior.distribution).sum(-1)
         kl_loss = self.config.kl_scale * free_nats(
             _balanced(posterior, prior, kl, self.config.kl_balance),
@@ -255,5 +259,25 @@ class WorldModel(nn.Module):
             "tactile_nll": tactile_nll.mean(),
             "proprioception_nll": proprio_nll.mean(),
             "kl": kl.mean(),
+            "tactile_std": torch.as_tensor(tau),
+            "proprioception_std": torch.as_tensor(sigma),
         }
         return loss, terms, posterior
+
+    def _gaussian_nll(
+        self, mean: Tensor, target: Tensor, std: float, dims: tuple[int, ...]
+    ) -> tuple[Tensor, Tensor | float]:
+        """One modality's Gaussian negative log-likelihood per frame (Eq. 20's reconstruction
+        term, without its constant 0.5 log 2 pi per dimension) and the standard deviation used.
+
+        With ``likelihood_std = "fixed"`` the std is ``std`` and the constant log-std term is
+        left out too; with ``"calibrated"`` the std is the batch's root mean squared error
+        (gradient stopped, floored at ``min_likelihood_std``) and its log-std term is kept, so
+        that the value stays the modality's NLL as its std changes."""
+        if self.config.likelihood_std == "fixed":
+            return 0.5 * ((mean - target) / std).square().sum(dims), std
+        squared = (mean - target).square()
+        calibrated = squared.detach().mean().sqrt().clamp_min(self.config.min_likelihood_std)
+        size = squared[(0,) * (squared.dim() - len(dims))].numel()
+        nll = 0.5 * squared.sum(dims) / calibrated.square() + size * calibrated.log()
+        return nll, calibrated
