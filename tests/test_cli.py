@@ -69,6 +69,12 @@ def test_train_py_runs_the_debug_preset_then_resumes(tmp_path) -> None:
     )
     assert done.returncode == 0, done.stderr
     assert "trained 4 episodes" in done.stdout and "imagined steps of keeping still" in done.stdout
+    # At the end, where the time went, stage by stage, with the machine.
+    report = done.stdout[done.stdout.index("where the time went (") :]
+    assert "cores, " in report.splitlines()[0]
+    assert {"training", "final evaluation", "total"} <= {
+        line.rsplit(maxsplit=2)[0].strip() for line in report.splitlines()[1:]
+    }
     (periodic,) = [json.loads(line) for line in (run / "eval.jsonl").read_text().splitlines()]
     assert periodic["episodes_done"] == 4 and "reversals" in periodic
     assert "world_model/sticker_in_imagination/moved" in periodic

@@ -505,3 +505,19 @@ def test_the_checkpoint_holds_every_random_stream_as_plain_data(tmp_path) -> Non
     assert not all(map(same, loop.env_states(envs), checkpoint["env_rng"]))
     loop.set_env_states(envs, checkpoint["env_rng"])
     assert all(map(same, loop.env_states(envs), checkpoint["env_rng"]))
+
+
+def test_stage_clock_counts_compilation_apart_from_the_stage_it_falls_in() -> None:
+    """The first calls of compiled pieces are compilation, whatever stage calls them."""
+    from selfprior_mj.training import StageClock
+
+    class Compiling:
+        compile_seconds = 0.0
+
+    agent, stages = Compiling(), {"pretraining": 1.0}
+    clock = StageClock(stages, agent)
+    with clock("pretraining"):
+        time.sleep(0.02)
+        agent.compile_seconds += 0.01  # as a first call would
+    assert stages["compilation"] == pytest.approx(0.01)
+    assert 1.01 <= stages["pretraining"] < 1.5  # the earlier sum, plus the stage minus compiling

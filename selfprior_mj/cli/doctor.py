@@ -8,6 +8,7 @@ import importlib.metadata
 import os
 import platform
 
+from selfprior_mj.provenance import describe_machine
 from selfprior_mj.render import backend
 
 __all__ = ["doctor"]
@@ -26,6 +27,7 @@ def _version(package: str) -> str:
 def doctor(args: argparse.Namespace) -> int:
     """Prints what rendering and the stack need; exit code 1 when no backend renders."""
     print(f"python {platform.python_version()} on {platform.platform()}")
+    print(f"machine: {describe_machine()}")
     for package in _PACKAGES:
         print(f"  {package:<13} {_version(package)}")
     try:

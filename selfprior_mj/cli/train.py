@@ -24,7 +24,7 @@ import sys
 import time
 from pathlib import Path
 
-__all__ = ["add_train_arguments", "train"]
+__all__ = ["STAGES", "add_train_arguments", "stage_report", "train"]
 
 
 def add_train_arguments(parser: argparse.ArgumentParser) -> None:
@@ -91,12 +91,42 @@ def _periodic(probes: bool):
     return evaluate
 
 
+STAGES = (
+    "compilation",
+    "pretraining",
+    "training",
+    "periodic evaluation",
+    "final evaluation",
+    "probes",
+    "video",
+)
+"""The stages of the main job, in the order they first come (``stage_report``)."""
+
+
+def stage_report(stages: dict[str, float], machine: str) -> str:
+    """Where a run's wall time went, stage by stage, in minutes, with the machine.
+
+    >>> print(stage_report({"training": 600.0, "compilation": 90.0}, "2 cores, CPU X"))
+    where the time went (2 cores, CPU X):
+      compilation           1.5 min
+      training             10.0 min
+      total                11.5 min
+    """
+    lines = [f"where the time went ({machine}):"]
+    for stage in sorted(stages, key=lambda s: STAGES.index(s) if s in STAGES else len(STAGES)):
+        if stages[stage] >= 0.05:  # a stage that took no time is not one the run had
+            lines.append(f"  {stage:<20}{stages[stage] / 60:5.1f} min")
+    lines.append(f"  {'total':<20}{sum(stages.values()) / 60:5.1f} min")
+    return "\n".join(lines)
+
+
 def train(args: argparse.Namespace) -> int:
     """Trains (or resumes) a run, evaluates it, and renders its video."""
     from selfprior_mj import config as configs
     from selfprior_mj.evaluation import ProtocolConfig, evaluate_runs, write_outputs
+    from selfprior_mj.provenance import describe_machine
     from selfprior_mj.run_dir import RunDir
-    from selfprior_mj.training import NonFiniteLoss, extend, load_checkpoint
+    from selfprior_mj.training import NonFiniteLoss, StageClock, extend, load_checkpoint
     from selfprior_mj.training import train as train_run
 
     try:
@@ -152,9 +182,16 @@ def train(args: argparse.Namespace) -> int:
         f"\ntrained {progress['episodes']} episodes, {progress['updates']} updates, "
         f"{progress['seconds'] / 60:.1f} min of training (this call {wall / 60:.1f} min)"
     )
+    # The training's stages cover every call of the run (the checkpoint carries them); the
+    # ones below are this call's.
+    stages = dict(progress.get("stages", {}))
+    clock = StageClock(stages)
     seeds = tuple(range(args.eval_seeds))
-    protocol = evaluate_runs([run_dir], ProtocolConfig(seeds=seeds, sampled=True), progress=False)
-    paths = write_outputs(protocol, run.evaluation)
+    with clock("final evaluation"):
+        protocol = evaluate_runs(
+            [run_dir], ProtocolConfig(seeds=seeds, sampled=True), progress=False
+        )
+        paths = write_outputs(protocol, run.evaluation)
     print(
         f"the protocol on evaluation seeds 0-{len(seeds) - 1} (sticker on at step 100, reach "
         "and removal within 400 steps), with its controls (training babbler, random, phantom):"
@@ -165,7 +202,8 @@ def train(args: argparse.Namespace) -> int:
     if args.probes:
         from selfprior_mj import probes as research
 
-        report = research.final(agent, config, seeds)
+        with clock("probes"):
+            report = research.final(agent, config, seeds)
         run.write_json(run.probes, report)
         print(research.describe(report))
         print(f"wrote {run.probes}")
@@ -181,15 +219,17 @@ def train(args: argparse.Namespace) -> int:
         env = evaluation_env(config.training.task, seed, attach_step=100, episode_length=500)
         path = Path("videos") / f"reaching_{run.name}.mp4"
         actor = Agent(agent)
-        summary = record_episode(
-            env,
-            actor.act,
-            path,
-            progress=False,
-            trace=lambda: actor.expected_free_energy["total"],
-        )
+        with clock("video"):
+            summary = record_episode(
+                env,
+                actor.act,
+                path,
+                progress=False,
+                trace=lambda: actor.expected_free_energy["total"],
+            )
         print(
             f"wrote {path} (eval seed {seed}: sticker on at t={summary['sticker_attached_at']}, "
             f"removed at t={summary['sticker_removed_at']})"
         )
+    print(stage_report(stages, describe_machine()))
     return 0

@@ -2,7 +2,7 @@
 
 from selfprior_mj.training.agent import NonFiniteLoss, SelfPriorAgent
 from selfprior_mj.training.checkpoint import CheckpointError, read_checkpoint
-from selfprior_mj.training.loop import extend, load_checkpoint, train
+from selfprior_mj.training.loop import StageClock, extend, load_checkpoint, train
 from selfprior_mj.training.replay import Episode, Replay
 
 __all__ = [
@@ -11,6 +11,7 @@ __all__ = [
     "NonFiniteLoss",
     "Replay",
     "SelfPriorAgent",
+    "StageClock",
     "extend",
     "load_checkpoint",
     "read_checkpoint",

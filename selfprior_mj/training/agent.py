@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import contextlib
 import copy
+import time
 
 import numpy as np
 import torch
@@ -148,9 +149,28 @@ class SelfPriorAgent(nn.Module):
             "self_prior_loss": self.self_prior.loss,
             "imagine_returns": self._imagine_returns,
         }
+        self.compile_seconds = 0.0
+        """Wall time of the compiled pieces' first calls, where ``torch.compile`` compiles (0
+        without ``training.compile``); the training loop reports it as its own stage."""
         if config.training.compile:
-            fast = {name: torch.compile(fn) for name, fn in fast.items()}
+            fast = {name: self._timed_first_call(torch.compile(fn)) for name, fn in fast.items()}
         self._fast = fast
+
+    def _timed_first_call(self, fn):
+        """``fn``, adding the wall time of its first call to :attr:`compile_seconds`."""
+        called = False
+
+        def timed(*args, **kwargs):
+            nonlocal called
+            if called:
+                return fn(*args, **kwargs)
+            start = time.perf_counter()
+            out = fn(*args, **kwargs)
+            called = True
+            self.compile_seconds += time.perf_counter() - start
+            return out
+
+        return timed
 
     @property
     def learned_cost(self) -> LearnedCost | None:

@@ -51,7 +51,7 @@ from selfprior_mj.training.agent import NonFiniteLoss, SelfPriorAgent
 from selfprior_mj.training.checkpoint import read_checkpoint, write_checkpoint
 from selfprior_mj.training.replay import Episode, Replay
 
-__all__ = ["collect", "extend", "load_checkpoint", "train"]
+__all__ = ["StageClock", "collect", "extend", "load_checkpoint", "train"]
 
 
 @dataclass
@@ -309,6 +309,39 @@ def _on_device(agent: SelfPriorAgent, device: str) -> SelfPriorAgent:
     return agent
 
 
+class StageClock:
+    """Wall time by stage, summed into ``stages`` (a run's ``progress["stages"]``, which the
+    checkpoint carries, so the sums cover a resumed run's every call).
+
+    The first calls of the agent's compiled pieces (:attr:`SelfPriorAgent.compile_seconds`)
+    are counted as ``compilation``, not as the stage they fell in.
+
+    >>> stages = {}
+    >>> with StageClock(stages)("training"):
+    ...     pass
+    >>> sorted(stages)
+    ['compilation', 'training']
+    """
+
+    def __init__(self, stages: dict[str, float], agent: SelfPriorAgent | None = None) -> None:
+        self.stages, self.agent = stages, agent
+
+    @contextlib.contextmanager
+    def __call__(self, stage: str):
+        compiled = self._compiled()
+        start = time.perf_counter()
+        try:
+            yield
+        finally:
+            compiling = self._compiled() - compiled
+            elapsed = time.perf_counter() - start
+            self.stages[stage] = self.stages.get(stage, 0.0) + elapsed - compiling
+            self.stages["compilation"] = self.stages.get("compilation", 0.0) + compiling
+
+    def _compiled(self) -> float:
+        return getattr(self.agent, "compile_seconds", 0.0)
+
+
 def train(
     config: Config,
     run_dir: str | Path,
@@ -393,10 +426,12 @@ def train(
         disable=not progress,
     )
     start, since_checkpoint = time.perf_counter() - done["seconds"], 0
+    clock = StageClock(done.setdefault("stages", {}), agent)
     try:
         while done["episodes"] < t.episodes:
             plans = [_plan(config, done["episodes"] + i, rng) for i in range(len(envs))]
-            episodes, diagnostics = collect(agent, envs, plans, config, rng)
+            with clock("training"):
+                episodes, diagnostics = collect(agent, envs, plans, config, rng)
             for episode, d in zip(episodes, diagnostics, strict=True):
                 episode.save(run.episodes / f"{done['episodes']:06d}.npz")
                 replay.add(episode)
@@ -422,31 +457,33 @@ def train(
             bar.update(len(episodes))
             if done["episodes"] >= t.initial_episodes and done["updates"] < t.pretrain_updates:
                 totals = {}
-                for _ in tqdm(
-                    range(t.pretrain_updates - done["updates"]),
-                    desc="pretraining",
-                    unit="update",
-                    disable=not progress,
-                    leave=False,
-                ):
-                    batch = replay.sample(t.batch, t.length, rng)
-                    for key, value in agent.update(batch, rng, behaviour=False).items():
-                        totals.setdefault(key, []).append(value)
-                    done["updates"] += 1
-                    if done["updates"] % 100 == 0:
-                        for key, values in totals.items():
-                            writer.add_scalar(key, float(np.mean(values)), done["updates"])
-                        totals = {}
+                with clock("pretraining"):
+                    for _ in tqdm(
+                        range(t.pretrain_updates - done["updates"]),
+                        desc="pretraining",
+                        unit="update",
+                        disable=not progress,
+                        leave=False,
+                    ):
+                        batch = replay.sample(t.batch, t.length, rng)
+                        for key, value in agent.update(batch, rng, behaviour=False).items():
+                            totals.setdefault(key, []).append(value)
+                        done["updates"] += 1
+                        if done["updates"] % 100 == 0:
+                            for key, values in totals.items():
+                                writer.add_scalar(key, float(np.mean(values)), done["updates"])
+                            totals = {}
                 # The one-off pretraining is no episode's cost: restart the bar's clock so that
                 # its rate and ETA are the training's, not the pretraining's.
                 bar.unpause()
             elif done["episodes"] >= t.initial_episodes:
                 totals: dict[str, list[float]] = {}
-                for _ in range(t.updates_per_episode * len(envs)):
-                    batch = replay.sample(t.batch, t.length, rng)
-                    for key, value in agent.update(batch, rng).items():
-                        totals.setdefault(key, []).append(value)
-                    done["updates"] += 1
+                with clock("training"):
+                    for _ in range(t.updates_per_episode * len(envs)):
+                        batch = replay.sample(t.batch, t.length, rng)
+                        for key, value in agent.update(batch, rng).items():
+                            totals.setdefault(key, []).append(value)
+                        done["updates"] += 1
                 for key, values in totals.items():
                     writer.add_scalar(key, float(np.mean(values)), done["updates"])
                 bar.set_postfix(
@@ -455,7 +492,10 @@ def train(
             done["seconds"] = time.perf_counter() - start
             writer.add_scalar("time/hours", done["seconds"] / 3600, done["episodes"])
             if t.eval_every and evaluate_fn and done["episodes"] % t.eval_every < len(envs):
-                with own_stream(seed * 1_000_003 + done["episodes"], t.device):
+                with (
+                    clock("periodic evaluation"),
+                    own_stream(seed * 1_000_003 + done["episodes"], t.device),
+                ):
                     result = evaluate_fn(agent, config, done)
                 run.append_eval(result)
                 for key, value in result.items():
@@ -464,7 +504,8 @@ def train(
                     ):
                         writer.add_scalar(f"eval/{key}", value, done["episodes"])
             if since_checkpoint >= t.checkpoint_every or done["episodes"] >= t.episodes:
-                _save_checkpoint(run_dir, agent, done, rng, envs)
+                with clock("training"):
+                    _save_checkpoint(run_dir, agent, done, rng, envs)
                 since_checkpoint = 0
     except NonFiniteLoss as err:
         raise NonFiniteLoss(
