@@ -1,4 +1,4 @@
-"""The package's layers only point down (issue 19): no import cycle, counting imports inside
+"""The package's layers only point down: no import cycle, counting imports inside
 functions, and every unit in the layer order of ``scripts/check_layers.py``."""
 
 from __future__ import annotations

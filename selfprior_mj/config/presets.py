@@ -67,7 +67,7 @@ def cpu() -> Config:
       (docs/experiments.md#the-deep-agent-experiments-and-what-they-measured).
     - ``training.threads = 2``, ``training.compile = true``: the update on both cores, its heavy
       pieces through ``torch.compile``, the same losses
-      (docs/experiments.md#2026-12-16-the-training-core-issue-17-where-the-time-went-and-what-a-retrain-moves).
+      (docs/experiments.md#2026-12-16-the-training-core-where-the-time-went-and-what-a-retrain-moves).
     - ``self_prior.episodes = "random"``: the familiar self stays the one of motor babbling, as
       in the authors' later code
       (docs/experiments.md#the-deep-agent-experiments-and-what-they-measured).
@@ -179,11 +179,11 @@ def arm5() -> Config:
       roll, in place of the paper's ``hand_height``), so the babbling hand rests on the skin as
       in :func:`cpu`: over the grid it touches nearly always (tests/test_presets.py), and the
       roll's bias is the smallest that does
-      (docs/experiments.md#2026-12-18-session-17-issue-20-the-5-joint-arm-kept-its-hand-off-the-skin).
+      (docs/experiments.md#2026-12-18-the-5-joint-arm-kept-its-hand-off-the-skin).
     - ``training.episodes = 1200``: with five joints the actor's mean action at a touched
       sticker first learns a two-step cycle across the edge of reach, and it takes the longer
       schedule for the touch to become a removal on every training seed
-      (docs/experiments.md#2026-12-21-session-20-issue-20-the-5-joint-arm-at-1200-episodes).
+      (docs/experiments.md#2026-12-21-the-5-joint-arm-at-1200-episodes).
     """
     base = cpu()
     return dataclasses.replace(
