@@ -33,6 +33,7 @@ def test_every_field_with_a_fixed_set_of_values_is_a_literal() -> None:
         "self_prior.modalities": ("touch+proprioception", "touch", "proprioception"),
         "actor_critic.inputs": ("stochastic", "full"),
         "actor_critic.gradient": ("dynamics", "reinforce"),
+        "training.replay_mix": ("uniform", "quarters"),
     }
 
 

@@ -30,6 +30,7 @@ __all__ = [
     "LikelihoodStd",
     "Modalities",
     "RSSMConfig",
+    "ReplayMix",
     "SelfPriorConfig",
     "SelfPriorEpisodes",
     "TrainingConfig",
@@ -46,6 +47,8 @@ Modalities = Literal["touch+proprioception", "touch", "proprioception"]
 """What a self-prior can see (``SelfPriorConfig.modalities``)."""
 ActorInputs = Literal["stochastic", "full"]
 """What the actor and the utility see (``ActorCriticConfig.inputs``)."""
+ReplayMix = Literal["uniform", "quarters"]
+"""How the world model's batches pick their episodes (``TrainingConfig.replay_mix``)."""
 ActorGradient = Literal["dynamics", "reinforce"]
 """How the actor learns (``ActorCriticConfig.gradient``)."""
 
@@ -286,6 +289,10 @@ class TrainingConfig:
     """Gaussian noise added to the policy's actions (Table 3, "Exploration noise")."""
     replay_episodes: int = 450
     """Episodes the replay keeps, the oldest dropped first (Table 3, "Replay buffer size")."""
+    replay_mix: ReplayMix = "uniform"
+    """How each update's batch picks its episodes (``Replay.sample``): ``uniform`` over the
+    replay (the paper says no more), or ``quarters``, an equal share from each of {babbling,
+    policy} x {sticker, no sticker} episodes, as the authors' later code samples its replay."""
     pretrain_updates: int = 0
     """World-model and self-prior updates on the initial episodes before any actor update."""
     updates_per_episode: int = 100
