@@ -194,18 +194,21 @@ def test_replay_sequences_stay_inside_episodes_and_keep_the_pairing() -> None:
     np.testing.assert_array_equal(batch["sticker"], episode[:, 0] % 2 == 1)
 
 
+def _marked_episode(k: int, policy: str, sticker: bool) -> Episode:
+    """An 8-step episode whose proprioception reads ``k`` throughout, so a batch row names it."""
+    return Episode(
+        np.zeros((8, 80, 30), np.uint8),
+        np.full((8, 3), k, np.float32),
+        np.zeros((8, 3), np.float32),
+        sticker=sticker,
+        policy=policy,
+    )
+
+
 def test_replay_batches_say_which_sequences_come_from_babbling() -> None:
     replay = Replay(capacity=4)
     for k, policy in enumerate(["random", "agent"]):
-        replay.add(
-            Episode(
-                np.zeros((8, 80, 30), np.uint8),
-                np.full((8, 3), k, np.float32),
-                np.zeros((8, 3), np.float32),
-                sticker=False,
-                policy=policy,
-            )
-        )
+        replay.add(_marked_episode(k, policy, sticker=False))
     batch = replay.sample(16, 4, np.random.default_rng(0))
     np.testing.assert_array_equal(batch["random"], batch["proprioception"][:, 0, 0] == 0)
 
@@ -216,15 +219,7 @@ def test_replay_in_quarters_gives_each_kind_of_episode_an_equal_share() -> None:
     replay = Replay(capacity=10)
     kinds = [("random", False)] * 7 + [("random", True), ("agent", False), ("agent", True)]
     for k, (policy, sticker) in enumerate(kinds):
-        replay.add(
-            Episode(
-                np.zeros((8, 80, 30), np.uint8),
-                np.full((8, 3), k, np.float32),
-                np.zeros((8, 3), np.float32),
-                sticker=sticker,
-                policy=policy,
-            )
-        )
+        replay.add(_marked_episode(k, policy, sticker))
     rng = np.random.default_rng(0)
     for batch_size in (16, 18):
         batch = replay.sample(batch_size, 4, rng, mix="quarters")

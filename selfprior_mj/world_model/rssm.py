@@ -23,6 +23,7 @@ prior and posterior (``RSSMConfig.kl_balance``; plain by default).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import torch
@@ -278,6 +279,6 @@ class WorldModel(nn.Module):
             return 0.5 * ((mean - target) / std).square().sum(dims), std
         squared = (mean - target).square()
         calibrated = squared.detach().mean().sqrt().clamp_min(self.config.min_likelihood_std)
-        size = squared[(0,) * (squared.dim() - len(dims))].numel()
+        size = math.prod(squared.shape[d] for d in dims)  # dimensions per frame
         nll = 0.5 * squared.sum(dims) / calibrated.square() + size * calibrated.log()
         return nll, calibrated
