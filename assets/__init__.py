@@ -12,7 +12,7 @@ from pathlib import Path
 
 __all__ = ["BODIES", "path"]
 
-BODIES = ("infant.xml", "infant_arm5.xml")
+BODIES = ("infant.xml", "infant_arm5.xml", "infant_whole.xml")
 
 
 def path(name: str) -> str:

@@ -10,6 +10,7 @@
 <mujoco model="infant">
   <include file="common/scene.xml"/>
   <include file="common/tactile.xml"/>
+  <include file="common/left_forearm_skin.xml"/>
 
   <worldbody>
     <include file="common/torso_left_arm.xml"/>

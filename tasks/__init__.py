@@ -10,10 +10,14 @@ Registered tasks (``tasks.SUITE``), each a short factory that differs only in it
 - ``sticker_reach``: the paper's body (``infant.xml``: shoulder, elbow, hand height).
 - ``sticker_reach_arm5``: the same torso and tactile forearm with a 5-joint right arm
   (``infant_arm5.xml``: 3-axis shoulder, elbow, wrist).
+- ``sticker_reach_infant``: a whole infant (``infant_whole.xml``): both arms free, each with the
+  5-joint arm's joints (10 actions), skin on both forearms, both upper arms and the torso, the
+  sticker anywhere on it, either hand to take it off.
 
 Options (keyword arguments of :func:`load`) are those of
 :class:`~selfprior_mj.tasks.sticker_reach.StickerReach`: ``attach_step``, ``episode_length``,
-``workspace_margin``, ``removal_steps``, ``phantom``, ``sticker_position``, ``reattach_after``.
+``workspace_margin``, ``removal_steps``, ``phantom``, ``sticker_position``, ``reattach_after``,
+``sticker_patch``.
 """
 
 from __future__ import annotations
@@ -69,6 +73,14 @@ def sticker_reach_arm5(
     return _environment("infant_arm5.xml", seed, **options)
 
 
+@_register
+def sticker_reach_infant(
+    seed: int | np.random.RandomState | None = None, **options: object
+) -> control.Environment:
+    """A whole infant: both arms free (10 joints), skin on five patches, either hand reaches."""
+    return _environment("infant_whole.xml", seed, **options)
+
+
 _OPTIONS = tuple(name for name in inspect.signature(StickerReach).parameters if name != "random")
 
 
@@ -82,7 +94,8 @@ def load(
         seed: Seed (or ``RandomState``) of all the task's randomness; the same seed gives
             identical episodes.
         options: Task options: ``attach_step``, ``episode_length``, ``workspace_margin``,
-            ``removal_steps``, ``phantom``, ``sticker_position``, ``reattach_after``.
+            ``removal_steps``, ``phantom``, ``sticker_position``, ``reattach_after``,
+            ``sticker_patch``.
     """
     if name not in SUITE:
         raise KeyError(f"unknown task {name!r}; registered tasks: {sorted(SUITE)}")

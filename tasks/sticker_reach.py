@@ -1,8 +1,15 @@
 r"""The sticker-reaching task of the paper's continuous environment (§4.2).
 
-A caregiver may attach a sticker to the infant's tactile left forearm; the sticker comes off when
-the right hand's centre stays within the sum of the two radii of it for 10 consecutive steps.
-There is no reward: whatever the agent does, it does from its own drive (the self-prior).
+A caregiver may attach a sticker to the infant's skin (the tactile left forearm of the paper's
+body; any patch of a body with several, drawn in proportion to its area); the sticker comes off
+when a hand's centre stays within the sum of the two radii of it for 10 consecutive steps (on a
+body with two hands, either hand, or one after the other). There is no reward: whatever the
+agent does, it does from its own drive (the self-prior).
+
+Every hand is held to the skin under it (:meth:`~selfprior_mj.body.InfantPhysics.skin_under`:
+of the patches it can press, the one nearest it in the patch's plane): within the workspace
+margin of that patch (the paper's 15 mm) and not below it. On the paper's body, one hand over
+one patch, these are §4.2's rules as they were.
 
 The task reads everything body-specific from the MJCF through
 :class:`~selfprior_mj.body.InfantPhysics` (controlled joints and their step sizes, the tactile
@@ -40,27 +47,35 @@ _REMOVAL_STEPS = 10
 _MAX_POSE_DRAWS = 100_000
 _SKIN_TOLERANCE = 1e-11  # m: a hand stopped on the skin rests this close above it (reads 1)
 _BELOW_SKIN = -1e-12  # m: a hand centre lower than this is below the skin (rounding aside)
+_FALSE_POSITION_STEPS = 12  # then bisection (see _stop_on_the_skin)
+_EDGE_FRACTION = 1e-6  # of the lowering move: how close to a patch's edge a hand stops
 
 
 def _stop_on_the_skin(physics: InfantPhysics, previous: np.ndarray, step: np.ndarray) -> None:
-    """The skin is a floor: a step that would take the hand below it stops the hand's descent on
-    it and keeps the rest of the move.
+    """The skin is a floor: a step that would take a hand below the skin under it stops that
+    hand's descent on it and keeps the rest of the move.
 
     The paper's body has this from its pseudo-z joint, whose lower limit (height 0, §4.2) clips
     the step as any joint limit does, while the shoulder and elbow move on. A body whose hand
     height comes from several joints has no such limit, and discarding the whole action (the
     workspace rule) would freeze a hand that presses on the skin. So the joints whose own move
     lowers the hand take a common fraction of their move, the largest that keeps the hand on or
-    above the skin (found by false position, to within :data:`_SKIN_TOLERANCE`); the other
-    joints take their full move. If the others alone take the hand below the skin, the pose is
-    left below it and the workspace rule discards the action.
+    above the skin (found by false position, to within :data:`_SKIN_TOLERANCE`, then by
+    bisection where the height steps: a hand meeting the edge of a higher patch stops there, to
+    within :data:`_EDGE_FRACTION` of the move); the other joints take their full move. If the others alone take the hand below the skin, the pose is
+    left below it and the workspace rule discards the action. With several hands, the height is
+    that of the lowest of the hands the step takes below their skin; a hand the step leaves
+    above its skin does not stop the others.
     """
     joints = physics.controlled_joints
-    height = float(physics.hand_position()[2])
+    sinking = [
+        i for i, (_, position) in enumerate(physics.hands_on_skin()) if position[2] < _BELOW_SKIN
+    ]
+    height = _clearance(physics, hands=sinking)
 
     def height_at(positions: np.ndarray) -> float:
         physics.set_joint_positions(positions)
-        return float(physics.hand_position()[2])
+        return _clearance(physics, hands=sinking)
 
     start = height_at(previous)
     lowering = np.zeros(len(step), dtype=bool)
@@ -73,11 +88,18 @@ def _stop_on_the_skin(physics: InfantPhysics, previous: np.ndarray, step: np.nda
     h_low, h_high = height_at(joints.clip(previous + keep)), height
     if h_low < 0.0:
         return
-    for _ in range(60):
+    for iteration in range(60):
+        # on the skin; or the bracket closed on a step in the height (a hand crossing the edge
+        # of a higher patch, where the skin under it changes: the edge stops it)
         if h_low <= _SKIN_TOLERANCE:
             break
-        t = low + (high - low) * h_low / (h_low - h_high)
-        t = min(max(t, low + 1e-3 * (high - low)), high - 1e-3 * (high - low))
+        if iteration < _FALSE_POSITION_STEPS:
+            t = low + (high - low) * h_low / (h_low - h_high)
+            t = min(max(t, low + 1e-3 * (high - low)), high - 1e-3 * (high - low))
+        elif high - low < _EDGE_FRACTION:
+            break
+        else:  # false position crawls towards a step: halve the bracket instead
+            t = 0.5 * (low + high)
         h = height_at(joints.clip(previous + keep + t * scale))
         if h >= 0.0:
             low, h_low = t, h
@@ -86,21 +108,34 @@ def _stop_on_the_skin(physics: InfantPhysics, previous: np.ndarray, step: np.nda
     height_at(joints.clip(previous + keep + low * scale))
 
 
+def _clearance(
+    physics: InfantPhysics, on_skin: list | None = None, hands: list[int] | None = None
+) -> float:
+    """The lowest hand's height above the skin under it (m): negative when a hand is below it
+    (``on_skin``: :meth:`~selfprior_mj.body.InfantPhysics.hands_on_skin`, if already read;
+    ``hands``: only these, by index)."""
+    on_skin = on_skin or physics.hands_on_skin()
+    chosen = range(len(on_skin)) if hands is None else hands
+    return min(float(on_skin[i][1][2]) for i in chosen)
+
+
 class StickerReach(base.Task):
-    """Reach for and remove a sticker on the left forearm, with no reward.
+    """Reach for and remove a sticker on the skin, with no reward.
 
     Arguments:
         attach_step: Time at which the caregiver attaches a sticker at a random place fully on
-            the grid; ``None`` never, ``0`` from the first observation.
+            a patch (:meth:`attach_sticker`); ``None`` never, ``0`` from the first observation.
         episode_length: Steps per episode (1000 in the paper).
-        workspace_margin: Largest in-plane distance (m) from the hand centre to the sensor
-            surface; an action that would take the hand further is discarded (15 mm).
+        workspace_margin: Largest in-plane distance (m) from a hand centre to the skin under it;
+            an action that would take a hand further is discarded (15 mm).
         removal_steps: Consecutive steps within reach that remove the sticker (10).
         phantom: Attach an invisible, unfelt sticker instead (an evaluation control; see the
             module docstring).
         sticker_position: Where the caregiver attaches the sticker, ``(along, across)`` in
-            metres in grid coordinates (:meth:`attach_sticker`); ``None``: a random place fully
-            on the grid, drawn at each attachment.
+            metres in grid coordinates of ``sticker_patch`` (:meth:`attach_sticker`); ``None``:
+            a random place fully on a patch, drawn at each attachment.
+        sticker_patch: The patch of ``sticker_position`` (a name of ``physics.patches``);
+            needed only on a body with several patches.
         reattach_after: Steps after each removal at which the caregiver attaches the sticker
             again at the place it came off (the continuous analogue of §4.1's sticker that stays
             at one place); ``None``: never.
@@ -116,6 +151,7 @@ class StickerReach(base.Task):
         phantom: bool = False,
         sticker_position: tuple[float, float] | None = None,
         reattach_after: int | None = None,
+        sticker_patch: str | None = None,
         random: int | np.random.RandomState | None = None,
     ) -> None:
         if attach_step is not None and (not _is_int(attach_step) or attach_step < 0):
@@ -135,6 +171,8 @@ class StickerReach(base.Task):
                     "sticker_position must be (along, across) in metres, got "
                     f"{len(sticker_position)} values"
                 )
+        if sticker_patch is not None and sticker_position is None:
+            raise ValueError("sticker_patch names the patch of sticker_position; give both")
         if not (isinstance(workspace_margin, (int, float)) and workspace_margin >= 0):
             raise ValueError(f"workspace_margin must be >= 0 metres, got {workspace_margin!r}")
         super().__init__(random=random)
@@ -145,8 +183,9 @@ class StickerReach(base.Task):
         self.phantom = bool(phantom)
         self.sticker_position = sticker_position
         self.reattach_after = reattach_after
+        self.sticker_patch = sticker_patch
         self._time = 0
-        self._place: tuple[float, float] | None = None
+        self._place: tuple[str, float, float] | None = None
         self._removed_at: int | None = None
         self._sticker_attached = False
         self._steps_in_contact = 0
@@ -164,16 +203,16 @@ class StickerReach(base.Task):
         else:
             raise RuntimeError(
                 f"no valid pose in {_MAX_POSE_DRAWS} draws: the hand's workspace does not come "
-                f"within {self.workspace_margin * 1e3:.1f} mm of the tactile grid"
+                f"within {self.workspace_margin * 1e3:.1f} mm of the skin"
             )
         if self.sticker_position is not None:
-            self._check_on_grid(physics, *self.sticker_position)
+            self._check_on_grid(physics, physics.patch(self.sticker_patch), *self.sticker_position)
         self._time = 0
         self._action_discarded = False
         self.detach_sticker(physics)
         self._removed_at = None
         if self.attach_step == 0:
-            self.attach_sticker(physics, self.sticker_position)
+            self.attach_sticker(physics, self.sticker_position, self.sticker_patch)
         # No delegation to base.Task.initialize_episode: it only recolours geoms by reward, by
         # calling after_step, which here would advance time.
 
@@ -193,9 +232,11 @@ class StickerReach(base.Task):
         previous = physics.joint_positions()
         step = joints.step_sizes * np.minimum(np.maximum(action, -1.0), 1.0)
         physics.set_joint_positions(joints.clip(previous + step))
-        if physics.hand_position()[2] < _BELOW_SKIN:
+        on_skin = physics.hands_on_skin()
+        if _clearance(physics, on_skin) < _BELOW_SKIN:
             _stop_on_the_skin(physics, previous, step)
-        self._action_discarded = not self.pose_is_valid(physics)
+            on_skin = physics.hands_on_skin()
+        self._action_discarded = not self._on_workspace(on_skin)
         if self._action_discarded:
             physics.set_joint_positions(previous)
 
@@ -209,39 +250,44 @@ class StickerReach(base.Task):
                 self.detach_sticker(physics)
                 self._removed_at = self._time
         if self.attach_step is not None and self._time == self.attach_step:
-            self.attach_sticker(physics, self.sticker_position)
+            self.attach_sticker(physics, self.sticker_position, self.sticker_patch)
         elif (
             self.reattach_after is not None
             and self._removed_at is not None
             and self._time == self._removed_at + self.reattach_after
         ):
-            self.attach_sticker(physics, self._place)
+            patch, u, v = self._place
+            self.attach_sticker(physics, (u, v), patch)
 
     # -- observation, reward, termination ---------------------------------------------------
 
     def get_observation(self, physics: InfantPhysics) -> collections.OrderedDict:
         """``proprioception``: the controlled joints' positions (rad, rad, m for the paper's body);
-        ``tactile``: the taxel grid in [0, 1]. Both float32."""
-        return collections.OrderedDict(
-            proprioception=physics.joint_positions().astype(np.float32),
-            tactile=physics.tactile(self._sticker_attached and not self.phantom),
+        then one taxel grid in [0, 1] per skin patch, keyed by the patch's name (``tactile`` on
+        the paper's body). All float32."""
+        observation = collections.OrderedDict(
+            proprioception=physics.joint_positions().astype(np.float32)
         )
+        observation.update(physics.touch(self._sticker_attached and not self.phantom))
+        return observation
 
     def observation_spec(self, physics: InfantPhysics) -> collections.OrderedDict:
-        """Bounded specs: joint ranges for proprioception, [0, 1] for touch."""
+        """Bounded specs: joint ranges for proprioception, [0, 1] for each patch's touch."""
         joints = physics.controlled_joints
-        return collections.OrderedDict(
+        spec = collections.OrderedDict(
             proprioception=specs.BoundedArray(
                 (len(joints),),
                 np.float32,
                 joints.ranges[:, 0].astype(np.float32),
                 joints.ranges[:, 1].astype(np.float32),
                 name="proprioception",
-            ),
-            tactile=specs.BoundedArray(
-                physics.tactile_grid.shape, np.float32, 0.0, 1.0, name="tactile"
-            ),
+            )
         )
+        for patch in physics.patches:
+            spec[patch.name] = specs.BoundedArray(
+                patch.grid.shape, np.float32, 0.0, 1.0, name=patch.name
+            )
+        return spec
 
     def get_reward(self, physics: InfantPhysics) -> float:
         """Always 0.0: the task defines no reward. The agent's drive is intrinsic (expected free
@@ -256,32 +302,45 @@ class StickerReach(base.Task):
     # -- the caregiver ----------------------------------------------------------------------
 
     def attach_sticker(
-        self, physics: InfantPhysics, position: tuple[float, float] | None = None
+        self,
+        physics: InfantPhysics,
+        position: tuple[float, float] | None = None,
+        patch: str | None = None,
     ) -> None:
         """Attaches the sticker at ``position = (along, across)`` in metres in grid coordinates
-        (from the grid's corner; see :mod:`selfprior_mj.body.tactile`), or at a random place
-        fully on the grid when ``None``."""
-        grid, radius = physics.tactile_grid, physics.sticker_radius
+        of ``patch`` (from the grid's corner; see :mod:`selfprior_mj.body.tactile`), or at a
+        random place fully on the skin when ``None``: a patch drawn in proportion to its area
+        (no draw on a body with one patch), then a place fully on it."""
+        radius = physics.sticker_radius
         if position is None:
+            patches = physics.patches
+            if len(patches) == 1:
+                target = patches[0]
+            else:
+                areas = np.array([p.grid.area for p in patches])
+                target = patches[int(self.random.choice(len(patches), p=areas / areas.sum()))]
+            grid = target.grid
             position = (
                 self.random.uniform(radius, grid.size[0] - radius),
                 self.random.uniform(radius, grid.size[1] - radius),
             )
+        else:
+            target = physics.patch(patch)
         u, v = (float(x) for x in position)
-        self._check_on_grid(physics, u, v)
-        physics.place_sticker(u, v, visible=not self.phantom)
-        self._place = (u, v)
+        self._check_on_grid(physics, target, u, v)
+        physics.place_sticker(u, v, visible=not self.phantom, patch=target.name)
+        self._place = (target.name, u, v)
         self._sticker_attached = True
         self._steps_in_contact = 0
 
     @staticmethod
-    def _check_on_grid(physics: InfantPhysics, u: float, v: float) -> None:
-        grid, radius = physics.tactile_grid, physics.sticker_radius
+    def _check_on_grid(physics: InfantPhysics, patch, u: float, v: float) -> None:
+        grid, radius = patch.grid, physics.sticker_radius
         if not grid.contains(u, v, margin=radius):
             raise ValueError(
-                f"sticker at (along, across) = ({u:.4f}, {v:.4f}) m is not fully on the grid: "
-                f"its centre must lie in [{radius}, {grid.size[0] - radius:.4f}] x "
-                f"[{radius}, {grid.size[1] - radius:.4f}] m"
+                f"sticker at (along, across) = ({u:.4f}, {v:.4f}) m is not fully on the grid of patch "
+                f"{patch.name!r}: its centre must lie in [{radius}, "
+                f"{grid.size[0] - radius:.4f}] x [{radius}, {grid.size[1] - radius:.4f}] m"
             )
 
     def detach_sticker(self, physics: InfantPhysics) -> None:
@@ -298,23 +357,51 @@ class StickerReach(base.Task):
     # -- geometry rules and evaluation-only quantities (never part of the observation) ------
 
     def pose_is_valid(self, physics: InfantPhysics) -> bool:
-        """The hand centre lies within ``workspace_margin`` of the sensor surface (in its plane)
-        and not below it."""
-        u, v, w = physics.hand_position().tolist()
-        grid = physics.tactile_grid
-        return w >= _BELOW_SKIN and grid.distance_to_surface(u, v) <= self.workspace_margin + 1e-12
+        """Every hand centre lies within ``workspace_margin`` of the skin under it (in that
+        patch's plane) and not below it."""
+        return self._on_workspace(physics.hands_on_skin())
+
+    def _on_workspace(self, on_skin: list) -> bool:
+        limit = self.workspace_margin + 1e-12
+        for patch, position in on_skin:
+            u, v, w = position.tolist()
+            if w < _BELOW_SKIN or patch.grid.distance_to_surface(u, v) > limit:
+                return False
+        return True
 
     def reach_distance(self, physics: InfantPhysics) -> float:
         """Hand and sticker touch when their centres are this close (m): the sum of the radii."""
         return physics.hand_radius + physics.sticker_radius
 
+    def _hand_distances(self, physics: InfantPhysics) -> dict[str, float]:
+        """3-D distance (m) from each hand that can press the sticker's patch to the sticker."""
+        patch = physics.patch(physics.sticker_patch)
+        su, sv = physics.sticker_position().tolist()
+        distances = {}
+        for h in patch.hands:
+            hand = physics.hands[h]
+            u, v, w = physics.hand_position(hand, patch.name).tolist()
+            distances[hand] = math.sqrt((u - su) ** 2 + (v - sv) ** 2 + w * w)
+        return distances
+
     def hand_to_sticker_distance(self, physics: InfantPhysics) -> float:
-        """3-D distance (m) from the hand centre to the sticker centre; ``nan`` with no sticker."""
+        """3-D distance (m) from the nearest hand's centre to the sticker centre; ``nan`` with no
+        sticker."""
         if not self._sticker_attached:
             return math.nan
-        u, v, w = physics.hand_position().tolist()
-        su, sv = physics.sticker_position().tolist()
-        return math.sqrt((u - su) ** 2 + (v - sv) ** 2 + w * w)
+        if len(physics.hands) == 1 and len(physics.patches) == 1:  # the same, more directly
+            u, v, w = physics.hand_position().tolist()
+            su, sv = physics.sticker_position().tolist()
+            return math.sqrt((u - su) ** 2 + (v - sv) ** 2 + w * w)
+        return min(self._hand_distances(physics).values(), default=math.inf)
+
+    def hand_nearest_sticker(self, physics: InfantPhysics) -> str | None:
+        """The hand nearest the attached sticker (the one that reaches, when one does); ``None``
+        with no sticker."""
+        if not self._sticker_attached:
+            return None
+        distances = self._hand_distances(physics)
+        return min(distances, key=distances.get) if distances else None
 
     @property
     def steps_in_contact(self) -> int:
@@ -332,17 +419,34 @@ class StickerReach(base.Task):
         return self._action_discarded
 
     def info(self, physics: InfantPhysics) -> dict:
-        """Evaluation-only state, for logging and figures. Agents must not train on it."""
-        hand = physics.hand_position()
+        """Evaluation-only state, for logging and figures. Agents must not train on it.
+
+        ``hand_position``, ``hand_on_grid`` and ``hand_touching`` are those of the first hand
+        on the skin under it; ``hands`` gives each hand's (``patch``, ``position``,
+        ``on_grid``, ``touching``)."""
+        hands = {}
+        for hand in physics.hands:
+            name, position = physics.skin_under(hand)
+            grid = physics.patch(name).grid
+            hands[hand] = {
+                "patch": name,
+                "position": position.tolist(),
+                "on_grid": bool(grid.contains(position[0], position[1])),
+                "touching": grid.touches(position, physics.hand_radius),
+            }
+        first = hands[physics.hands[0]]
         return {
             "time": self._time,
             "sticker_attached": self._sticker_attached,
+            "sticker_patch": physics.sticker_patch if self._sticker_attached else None,
             "sticker_position": (
                 physics.sticker_position().tolist() if self._sticker_attached else None
             ),
-            "hand_position": hand.tolist(),
-            "hand_on_grid": bool(physics.tactile_grid.contains(hand[0], hand[1])),
-            "hand_touching": physics.tactile_grid.touches(hand, physics.hand_radius),
+            "hand_position": first["position"],
+            "hand_on_grid": first["on_grid"],
+            "hand_touching": first["touching"],
+            "hands": hands,
+            "hand_nearest_sticker": self.hand_nearest_sticker(physics),
             "hand_to_sticker_distance": self.hand_to_sticker_distance(physics),
             "steps_in_contact": self._steps_in_contact,
             "action_discarded": self._action_discarded,

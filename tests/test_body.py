@@ -9,7 +9,8 @@ import pytest
 from conftest import arm_lengths, inverse_kinematics
 
 from selfprior_mj import tasks
-from selfprior_mj.body import ControlledJoints, InfantPhysics, TactileGrid
+from selfprior_mj.body import ControlledJoints, InfantPhysics
+from selfprior_mj.body.tactile import patches_from_model
 
 
 def _xy(physics: InfantPhysics, body: str) -> np.ndarray:
@@ -112,13 +113,13 @@ def test_higher_dof_body_has_its_own_joints_and_the_same_skin() -> None:
     assert physics.tactile_grid == tasks.make_physics("infant.xml").tactile_grid
 
 
-def test_a_body_without_a_tactile_grid_is_rejected_with_what_it_lacks() -> None:
+def test_a_body_without_skin_is_rejected_with_what_it_lacks() -> None:
     import mujoco
 
     model = mujoco.MjModel.from_xml_string(
         "<mujoco><worldbody><body><joint name='j' range='0 1'/><geom size='.01'/></body>"
         "</worldbody><actuator><general joint='j' ctrlrange='-1 1'/></actuator></mujoco>"
     )
-    with pytest.raises(ValueError, match="tactile_grid"):
-        TactileGrid.from_model(model)
+    with pytest.raises(ValueError, match="no skin.*_shape"):
+        patches_from_model(model, [1])
     assert ControlledJoints.from_model(model).names == ("j",)

@@ -18,7 +18,8 @@ def test_gymnasium_view_passes_the_environment_checker(name: str) -> None:
     env = shimmy.DmControlCompatibilityV0(tasks.load(name, attach_step=5, episode_length=50))
     check_env(env, skip_render_check=True)
     observation, _ = env.reset(seed=3)
-    assert env.observation_space["tactile"].contains(observation["tactile"])
+    for key, space in env.observation_space.items():  # proprioception and every skin patch
+        assert space.contains(observation[key])
     assert np.all(env.action_space.low == -1) and np.all(env.action_space.high == 1)
     again, _ = env.reset(seed=3)
     np.testing.assert_array_equal(observation["proprioception"], again["proprioception"])

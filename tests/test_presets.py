@@ -9,6 +9,7 @@ import json
 import pytest
 
 from selfprior_mj.config import Config, TrainingConfig, apply_overrides, debug, paper, preset
+from selfprior_mj.config.presets import INFANT_BABBLING_BIAS
 from selfprior_mj.efe import PrivilegedDistance, learned_cost_for
 from selfprior_mj.probes.babbling import where_the_hand_rests
 
@@ -106,6 +107,19 @@ def test_the_presets_babbling_rests_the_hand_on_the_skin(name: str) -> None:
     rest = where_the_hand_rests(preset(name).training, seeds=range(4))
     assert rest.frames > 200
     assert rest.touching >= 0.9, rest.describe()
+
+
+def test_the_whole_infants_babbling_hands_rest_on_the_skin_as_often_as_the_papers() -> None:
+    """Under its bias, each babbling hand of the whole infant presses the skin under it at least
+    as often as the paper's hand does under the ``cpu`` preset's."""
+    cpu_ = preset("cpu").training
+    infant = dataclasses.replace(
+        cpu_, task="sticker_reach_infant", babbling_bias=INFANT_BABBLING_BIAS
+    )
+    paper_rest = where_the_hand_rests(cpu_, seeds=range(4))
+    infant_rest = where_the_hand_rests(infant, seeds=range(4))
+    assert len(INFANT_BABBLING_BIAS) == 10
+    assert infant_rest.touching_steps >= paper_rest.touching_steps, infant_rest.describe()
 
 
 def test_the_arm5_preset_is_cpu_but_for_the_task_the_bias_and_the_schedule() -> None:

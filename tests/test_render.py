@@ -42,11 +42,32 @@ def test_a_frame_shows_the_body_beside_the_tactile_panel(camera: str) -> None:
     env = tasks.load("sticker_reach", seed=0, attach_step=0)
     time_step = env.reset()
     with FrameRenderer(env.physics, camera=camera, size=160) as frames:
-        image = frames.render(env.physics, time_step.observation["tactile"], True, "caption")
+        image = frames.render(env.physics, time_step.observation, True, "caption")
     assert image.dtype == np.uint8 and image.shape[0] % 16 == 0 and image.shape[1] % 16 == 0
     view = image[:, :160]
     assert view.std() > 10  # a scene, not a blank image
     assert _has(image[:, 160:], RED) and _has(image[:, 160:], BLUE)
+
+
+def test_a_body_with_several_patches_gets_a_panel_per_patch() -> None:
+    """The whole infant's frame stacks a panel for each of its patches; the sticker shows in
+    the panel of the patch it is on, and its own patch's panel only."""
+    env = tasks.load("sticker_reach_infant", seed=0)
+    env.reset()
+    physics = env.physics
+    with FrameRenderer(physics, size=160) as frames:
+        assert list(frames.panels) == [patch.name for patch in physics.patches]
+        column = sum(panel.size[1] for panel in frames.panels.values())
+        assert frames.height >= column
+        for patch in ("tactile_torso", "tactile_right_forearm"):
+            grid = physics.patch(patch).grid
+            env.task.attach_sticker(physics, (0.5 * grid.size[0], 0.5 * grid.size[1]), patch)
+            image = frames.render(physics, env.task.get_observation(physics), True, "caption")
+            assert image.shape[0] % 16 == 0 and image.shape[1] % 16 == 0
+            panels = image[:, 160:]
+            rows = np.flatnonzero((np.abs(panels.astype(int) - BLUE).sum(-1) < 30).any(axis=1))
+            # one patch's panel holds every blue pixel: they span less than its height
+            assert rows.size and rows.max() - rows.min() < frames.panels[patch].size[1]
 
 
 def test_unknown_camera_lists_the_cameras() -> None:

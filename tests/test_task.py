@@ -19,8 +19,15 @@ TASKS = sorted(tasks.SUITE)
 
 
 def _surface_distance(env) -> float:
-    u, v, _ = env.physics.hand_position()
-    return env.physics.tactile_grid.distance_to_surface(u, v)
+    """The largest in-plane distance of a hand from the skin under it (m)."""
+    return max(
+        patch.grid.distance_to_surface(u, v) for patch, (u, v, _) in env.physics.hands_on_skin()
+    )
+
+
+def _lowest_height(env) -> float:
+    """The lowest hand's height above the skin under it (m)."""
+    return min(float(position[2]) for _, position in env.physics.hands_on_skin())
 
 
 # -- conformance -------------------------------------------------------------------------------
@@ -44,9 +51,13 @@ def test_observations_are_proprioception_and_touch_only(name: str) -> None:
     env = tasks.load(name, seed=1, attach_step=0)
     time_step = env.reset()
     n_joints = len(env.physics.controlled_joints)
-    assert list(time_step.observation) == ["proprioception", "tactile"]
+    patches = env.physics.patches
+    assert list(time_step.observation) == ["proprioception"] + [patch.name for patch in patches]
     assert time_step.observation["proprioception"].shape == (n_joints,)
-    assert time_step.observation["tactile"].shape == (80, 30)
+    for patch in patches:
+        assert time_step.observation[patch.name].shape == patch.grid.shape
+    if name != "sticker_reach_infant":  # the paper's forearm, alone
+        assert [patch.grid.shape for patch in patches] == [(80, 30)]
     assert env.action_spec().shape == (n_joints,)
     np.testing.assert_array_equal(env.action_spec().minimum, -1.0)
     np.testing.assert_array_equal(env.action_spec().maximum, 1.0)
@@ -316,7 +327,7 @@ def test_babbling_never_leaves_the_workspace(name: str) -> None:
         time_step = env.step(policy(time_step))
         distances.append(_surface_distance(env))
         discarded += env.task.action_discarded
-        assert env.physics.hand_position()[2] >= -1e-12
+        assert _lowest_height(env) >= -1e-12
     assert max(distances) <= 0.015 + 1e-12
     assert discarded > 0  # the boundary is reached and enforced
 
@@ -334,13 +345,15 @@ def test_reset_draws_random_valid_poses(name: str) -> None:
 
 @pytest.mark.parametrize("name", TASKS)
 def test_babbling_touches_the_skin(name: str) -> None:
-    """Every body's hand can press the grid (the higher-DoF arm through its shoulder elevation)."""
+    """Every body's hand can press the skin (the higher-DoF arms through their shoulder
+    elevation)."""
     env = tasks.load(name, seed=0, episode_length=3000)
+    patches = [patch.name for patch in env.physics.patches]
     policy = UniformBabbling(env.action_spec(), seed=0)
     time_step, touched = env.reset(), 0
     for _ in range(3000):
         time_step = env.step(policy(time_step))
-        touched += time_step.observation["tactile"].max() > 0
+        touched += any(time_step.observation[name].max() > 0 for name in patches)
     assert touched > 100
 
 
@@ -382,13 +395,18 @@ def test_evaluation_quantities_come_from_the_task_not_the_observation() -> None:
     assert set(info) == {
         "time",
         "sticker_attached",
+        "sticker_patch",
         "sticker_position",
         "hand_position",
         "hand_on_grid",
         "hand_touching",
+        "hands",
+        "hand_nearest_sticker",
         "hand_to_sticker_distance",
         "steps_in_contact",
         "action_discarded",
     }
     assert info["sticker_attached"] and info["hand_to_sticker_distance"] > 0
+    assert info["sticker_patch"] == "tactile" and info["hand_nearest_sticker"] == "right_hand"
+    assert info["hands"]["right_hand"]["position"] == info["hand_position"]
     assert set(time_step.observation) == {"proprioception", "tactile"}

@@ -56,6 +56,17 @@ def _differing(a: Path, b: Path) -> list[str]:
 # -- collected episodes and replay -------------------------------------------------------------
 
 
+def test_an_agent_for_a_body_with_several_patches_says_it_takes_one() -> None:
+    """The encoder reads one skin patch; a body with several is refused by name, not with a
+    KeyError from deep inside."""
+    from selfprior_mj.training import SelfPriorAgent
+
+    config = apply_overrides(debug(), ["training.task=sticker_reach_infant"])
+    env = tasks.load("sticker_reach_infant")
+    with pytest.raises(ValueError, match="one skin patch.*tactile_torso"):
+        SelfPriorAgent(config, env.observation_spec(), env.action_spec())
+
+
 def test_environments_of_a_run_resumed_late_get_valid_seeds() -> None:
     """A run resumed at episode 640 asks for env seeds (seed + 7919 * 640) * 1000 + i > 2**32,
     which dm_control's RandomState refuses (it crashed ``--resume`` past ~540 episodes)."""

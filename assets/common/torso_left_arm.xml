@@ -23,8 +23,8 @@
              away from the torso). The site's frame is the grid's frame: x along the forearm
              (elbow -> wrist), y across it (away from the torso), z the surface normal; the sensor
              plane is the site's xy-plane. Its taxel counts and touch range are the custom
-             numerics `tactile_grid_shape` and `tactile_range` below. -->
-        <site name="tactile_grid" type="box" pos="0.04 0.015 0" size="0.04 0.015 0.0002"
+             numerics `tactile_shape` (common/left_forearm_skin.xml) and `tactile_range` (common/tactile.xml). -->
+        <site name="tactile" type="box" pos="0.04 0.015 0" size="0.04 0.015 0.0002"
               material="skin_sensor" group="0"/>
         <!-- The caregiver's sticker: radius 4 mm, height 0, on the sensor surface. The task
              moves it (site_pos) and shows or hides it (alpha) when it attaches or removes it. -->

@@ -1,10 +1,15 @@
-r"""The tactile skin: the paper's proximity rule, rasterised on the taxel grid.
+r"""The tactile skin: the paper's proximity rule, rasterised on taxel grids, one per skin patch.
 
 The paper (§4.2) lights the left forearm's sensor array "whenever the right hand is above the left
 forearm at a height of <= 10 mm ... with intensity inversely proportional to the hand's height", and a
 sticker reads as touch wherever it lies. Contact sensors light about one taxel per contact point
 and know nothing of height, so the rule is computed here from geometry instead (see
 ``shared/notes/field-notes.md``).
+
+A body's skin is one or more **patches** (:class:`Patch`), each a box site of the MJCF with its
+own frame, size and taxel grid (:class:`TactileGrid`); the paper's body and the 5-joint arm have
+one, the forearm's. Everything below holds per patch, in the patch's own frame, so a patch on a
+moving link carries its taxels with it.
 
 Conventions, fixed once here and used everywhere:
 
@@ -22,6 +27,13 @@ Conventions, fixed once here and used everywhere:
   stated end points.
 - **Sticker**: taxels under an attached sticker read 1; where hand and sticker overlap, the
   larger intensity wins.
+- **Several hands**: each hand presses a patch by the same rule; where two overlap, the larger
+  intensity wins, as with the sticker.
+
+**Patches in the MJCF.** A patch is a box site ``S`` with a custom numeric ``S_shape`` (taxels
+along, across); its x/y half-sizes span the surface and its z axis is the outward normal. The
+touch range (numeric ``tactile_range``) is one for the whole skin. A patch's frame is the
+observation's key: the paper's forearm patch is the site ``tactile``, observed as ``tactile``.
 """
 
 from __future__ import annotations
@@ -32,10 +44,9 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-__all__ = ["TactileGrid"]
+__all__ = ["Patch", "TactileGrid", "patches_from_model"]
 
-GRID_SITE = "tactile_grid"
-SHAPE_NUMERIC = "tactile_grid_shape"
+SHAPE_SUFFIX = "_shape"
 RANGE_NUMERIC = "tactile_range"
 
 
@@ -78,37 +89,42 @@ class TactileGrid:
         object.__setattr__(self, "_centres_v", (np.arange(n_v) + 0.5) * p_v)
 
     @classmethod
-    def from_model(cls, model: mujoco.MjModel) -> TactileGrid:
-        """Reads the grid a body defines in its MJCF.
-
-        The body must have a box site ``tactile_grid`` (its x/y half-sizes give the surface) and
-        the custom numerics ``tactile_grid_shape`` (2 values) and ``tactile_range`` (1 value).
-        """
+    def from_site(cls, model: mujoco.MjModel, site: str) -> TactileGrid:
+        """Reads the grid of the patch ``site``: its box half-sizes give the surface, the custom
+        numerics ``<site>_shape`` (2 values) and ``tactile_range`` (1 value) the taxels and the
+        touch range."""
         try:
-            site = model.site(GRID_SITE)
-            shape = model.numeric(SHAPE_NUMERIC).data
+            box = model.site(site)
+        except KeyError:
+            raise ValueError(f"the body has no site {site!r} for a skin patch") from None
+        try:
+            shape = model.numeric(site + SHAPE_SUFFIX).data
             touch_range = model.numeric(RANGE_NUMERIC).data
         except KeyError as err:
             raise ValueError(
-                f"the body defines no tactile grid: it needs a box site {GRID_SITE!r} and custom "
-                f"numerics {SHAPE_NUMERIC!r} (taxels along, across) and {RANGE_NUMERIC!r} "
-                f"(metres); missing: {err}"
+                f"skin patch {site!r} needs the custom numerics {site + SHAPE_SUFFIX!r} (taxels "
+                f"along, across) and {RANGE_NUMERIC!r} (metres); missing: {err}"
             ) from None
         if len(shape) != 2 or len(touch_range) != 1:
             raise ValueError(
-                f"{SHAPE_NUMERIC!r} needs 2 values and {RANGE_NUMERIC!r} 1, got "
+                f"{site + SHAPE_SUFFIX!r} needs 2 values and {RANGE_NUMERIC!r} 1, got "
                 f"{len(shape)} and {len(touch_range)}"
             )
-        if int(site.type[0]) != int(mujoco.mjtGeom.mjGEOM_BOX):
+        if int(box.type[0]) != int(mujoco.mjtGeom.mjGEOM_BOX):
             raise ValueError(
-                f"site {GRID_SITE!r} must be a box (its x/y half-sizes span the grid)"
+                f"skin patch {site!r} must be a box site (its x/y half-sizes span it)"
             )
-        half = site.size
+        half = box.size
         return cls(
             shape=(int(shape[0]), int(shape[1])),
             size=(2.0 * float(half[0]), 2.0 * float(half[1])),
             touch_range=float(touch_range[0]),
         )
+
+    @property
+    def area(self) -> float:
+        """The surface's area in square metres."""
+        return self.size[0] * self.size[1]
 
     @property
     def pitch(self) -> tuple[float, float]:
@@ -159,6 +175,8 @@ class TactileGrid:
         """Raises the taxels whose centres lie in the disk ``(u, v, radius)`` to ``intensity``."""
         if intensity <= 0.0:
             return
+        if not (-radius <= u <= self.size[0] + radius and -radius <= v <= self.size[1] + radius):
+            return  # the disk misses the surface: no taxel centre can lie in it
         disk = self._disk(u, v, radius)
         if disk is None:
             return
@@ -185,16 +203,85 @@ class TactileGrid:
         """One tactile frame, float32 of ``shape`` in [0, 1].
 
         Arguments:
-            hand: Hand centre ``(u, v, w)`` in grid coordinates (metres).
-            hand_radius: Radius of the hand's disk (metres).
+            hand: Hand centre ``(u, v, w)`` in grid coordinates (metres), or the centres of
+                several hands (an ``(n, 3)`` array or a list of ``(u, v, w)``; none when empty).
+            hand_radius: Radius of a hand's disk (metres).
             sticker: Sticker centre ``(u, v)`` in grid coordinates, or ``None`` when none is on.
             sticker_radius: Radius of the sticker (metres).
         """
         frame = np.zeros(self.shape, dtype=np.float32)
-        u, v, w = np.asarray(hand, dtype=float).tolist()
-        if w <= self.touch_range:
-            self.press(frame, u, v, hand_radius, self.intensity(w))
+        if isinstance(hand, np.ndarray):
+            hands = [hand.tolist()] if hand.ndim == 1 else hand.tolist()
+        elif len(hand) and isinstance(hand[0], (int, float, np.floating)):
+            hands = [hand]
+        else:
+            hands = hand
+        for u, v, w in hands:
+            if w <= self.touch_range:
+                self.press(frame, u, v, hand_radius, self.intensity(w))
         if sticker is not None:
             su, sv = np.asarray(sticker, dtype=float).tolist()
             self.press(frame, su, sv, sticker_radius, 1.0)
         return frame
+
+
+@dataclass(frozen=True)
+class Patch:
+    """One patch of skin: a box site of the MJCF and its taxel grid.
+
+    Arguments:
+        name: The site's name, which is also the key of the patch's tactile observation.
+        grid: Its taxels and the touch rule (:class:`TactileGrid`).
+        site_id: The site's index in the model.
+        body_id: The body it rides on.
+        hands: Indices (into the body's hands, in model order) of the hands that can press it:
+            every hand but those on the patch's own limb (a hand never lights its own forearm).
+    """
+
+    name: str
+    grid: TactileGrid
+    site_id: int
+    body_id: int
+    hands: tuple[int, ...]
+
+
+def _ancestors(model: mujoco.MjModel, body: int) -> list[int]:
+    """``body`` and its ancestors up to the world body (excluded), nearest first."""
+    chain = []
+    while body > 0:
+        chain.append(body)
+        body = int(model.body_parentid[body])
+    return chain
+
+
+def patches_from_model(model: mujoco.MjModel, hand_bodies: list[int]) -> tuple[Patch, ...]:
+    """Every skin patch the model defines (box sites with a numeric ``<site>_shape``), in site
+    order, and which of the hands (on bodies ``hand_bodies``) can press each.
+
+    A hand's **limb** is the chain of bodies from the hand up to the trunk, the nearest body
+    that carries every hand (excluded); a hand cannot press a patch on its own limb. With one
+    hand the trunk is the hand's own body, so the limb is empty and the hand presses every patch.
+    """
+    chains = [_ancestors(model, body) for body in hand_bodies]
+    shared = set.intersection(*(set(chain) for chain in chains)) if chains else set()
+    limbs = [
+        set(chain[: next((i for i, b in enumerate(chain) if b in shared), len(chain))])
+        for chain in chains
+    ]
+    patches = []
+    for i in range(model.nsite):
+        name = model.site(i).name
+        try:
+            model.numeric(name + SHAPE_SUFFIX)
+        except KeyError:
+            continue
+        body = int(model.site_bodyid[i])
+        hands = tuple(h for h, limb in enumerate(limbs) if body not in limb)
+        patches.append(Patch(name, TactileGrid.from_site(model, name), i, body, hands))
+    if not patches:
+        raise ValueError(
+            "the body defines no skin: it needs at least one box site S with a custom numeric "
+            f"'S{SHAPE_SUFFIX}' (taxels along, across), and the numeric {RANGE_NUMERIC!r} "
+            "(metres)"
+        )
+    return tuple(patches)

@@ -20,7 +20,16 @@ from collections.abc import Callable
 
 from selfprior_mj.config.schema import Config
 
-__all__ = ["PRESETS", "arm5", "cpu", "debug", "paper", "preset", "privileged"]
+__all__ = [
+    "INFANT_BABBLING_BIAS",
+    "PRESETS",
+    "arm5",
+    "cpu",
+    "debug",
+    "paper",
+    "preset",
+    "privileged",
+]
 
 
 def paper() -> Config:
@@ -196,6 +205,15 @@ def arm5() -> Config:
             episodes=1200,
         ),
     )
+
+
+INFANT_BABBLING_BIAS = (0.2, -0.3, 0.0, 0.3, 0.0) * 2
+"""The babbling bias of the whole infant (``sticker_reach_infant``), per joint in actuator order:
+each arm's shoulder yaw, pitch, roll, elbow and wrist, the left arm's first. The 5-joint arm's
+downward pitch, with the arm drawn across the body (yaw) and the elbow bent, so that the
+babbling hands rest on the skin at least as often as on the other bodies
+(``probes.babbling.where_the_hand_rests``; tests/test_presets.py, docs/bodies.md). Kept for the
+whole infant's preset, which comes with the agent that takes its several patches."""
 
 
 PRESETS: dict[str, Callable[[], Config]] = {

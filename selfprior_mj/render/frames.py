@@ -6,6 +6,10 @@ with the hand as a red circle and an attached sticker as a blue circle, both at 
 The grid's ``u`` axis runs to the right and ``v`` upwards, which matches the ``top`` camera
 (image right = world +x = along the forearm, image up = world +y = away from the torso).
 
+A body with several skin patches gets one panel per patch, stacked in the body's patch order
+and each named, with the hands that can press it (those within its surround) and the sticker
+when it is on that patch.
+
 :class:`TracePanel` adds a strip under the frame with a live trace of one scalar over the
 episode, the agent's expected free energy in a reaching video (the paper's Fig. 8b, as it
 unfolds): the curve so far, a cursor at the current step, and the sticker's attachment and
@@ -19,6 +23,7 @@ information in these views) and offscreen multisampling at 4 samples by default;
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Self
 
@@ -82,7 +87,8 @@ class TactilePanel:
         sticker: np.ndarray | None,
         sticker_radius: float,
     ) -> Image.Image:
-        """The panel as an RGB image. ``hand`` is ``(u, v, w)``, ``sticker`` ``(u, v)`` or None."""
+        """The panel as an RGB image. ``hand`` is ``(u, v, w)`` or ``(n, 3)`` for ``n`` hands,
+        ``sticker`` ``(u, v)`` or None."""
         width, height = self.size
         panel = Image.new("RGB", (width, height), _SURROUND)
         # Taxel image: rows are u (along), columns v (across); show u right and v up.
@@ -97,7 +103,8 @@ class TactilePanel:
         scale = 1e3 * self.pixels_per_mm
         if sticker is not None:
             self._circle(draw, sticker[0], sticker[1], sticker_radius * scale, _STICKER)
-        self._circle(draw, hand[0], hand[1], hand_radius * scale, _HAND)
+        for u, v, _ in np.reshape(hand, (-1, 3)).tolist():
+            self._circle(draw, u, v, hand_radius * scale, _HAND)
         return panel
 
     def _circle(
@@ -122,7 +129,7 @@ class FrameRenderer:
         >>> env = tasks.load("sticker_reach", seed=0, attach_step=0)
         >>> time_step = env.reset()
         >>> with FrameRenderer(env.physics) as frames:
-        ...     image = frames.render(env.physics, time_step.observation["tactile"], True, "t=0")
+        ...     image = frames.render(env.physics, time_step.observation, True, "t=0")
         >>> image.shape[2], image.dtype
         (3, dtype('uint8'))
     """
@@ -149,37 +156,65 @@ class FrameRenderer:
         self._renderer = backend.renderer(model, self.size, self.size)
         self._options = mujoco.MjvOption()
         self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
-        self.panel = TactilePanel(physics.tactile_grid.size, margin=margin)
-        panel_w, panel_h = self.panel.size
+        scale = 3.0 if len(physics.patches) == 1 else 2.0  # several panels share the column
+        self.panels = {
+            p.name: TactilePanel(p.grid.size, margin=margin, pixels_per_mm=scale)
+            for p in physics.patches
+        }
+        self._label = 0 if len(self.panels) == 1 else 16  # a patch's name above its panel
+        panel_w = max(panel.size[0] for panel in self.panels.values())
+        panel_h = sum(panel.size[1] + self._label for panel in self.panels.values())
+        panel_h += 8 * (len(self.panels) - 1)
         self._gap = 16
+        self._column = (panel_w, panel_h)
         self.width = _even16(self.size + self._gap + panel_w + self._gap)
         self.height = _even16(max(self.size, panel_h + 40))
         self._font = ImageFont.load_default(size=14)
 
+    @property
+    def panel(self) -> TactilePanel:
+        """The tactile panel of a body with one patch."""
+        if len(self.panels) != 1:
+            raise ValueError(f"the body has {len(self.panels)} patches: see .panels")
+        return next(iter(self.panels.values()))
+
     def render(
-        self, physics: InfantPhysics, tactile: np.ndarray, sticker_on: bool, caption: str = ""
+        self,
+        physics: InfantPhysics,
+        tactile: np.ndarray | Mapping[str, np.ndarray],
+        sticker_on: bool,
+        caption: str = "",
     ) -> np.ndarray:
-        """One RGB frame ``(height, width, 3)`` uint8 for the current pose."""
+        """One RGB frame ``(height, width, 3)`` uint8 for the current pose. ``tactile`` is the
+        frame of a body's only patch, or every patch's by name (an observation will do)."""
+        if not isinstance(tactile, Mapping):
+            tactile = {physics.patch().name: tactile}
         self._renderer.update_scene(
             physics.data.ptr, camera=self.camera, scene_option=self._options
         )
         view = self._renderer.render()
         frame = Image.new("RGB", (self.width, self.height), _BACKGROUND)
         frame.paste(Image.fromarray(view), (0, (self.height - self.size) // 2))
-        panel = self.panel.draw(
-            tactile,
-            physics.hand_position(),
-            physics.hand_radius,
-            physics.sticker_position() if sticker_on else None,
-            physics.sticker_radius,
-        )
+        draw = ImageDraw.Draw(frame)
         x = self.size + self._gap
-        y = (self.height - panel.size[1]) // 2
-        frame.paste(panel, (x, y))
-        if caption:
-            ImageDraw.Draw(frame).text(
-                (x, y + panel.size[1] + 8), caption, fill=_TEXT, font=self._font
+        y = (self.height - self._column[1]) // 2
+        for patch in physics.patches:
+            panel = self.panels[patch.name]
+            hands = [physics.hand_position(physics.hands[h], patch.name) for h in patch.hands]
+            on_it = sticker_on and physics.sticker_patch == patch.name
+            image = panel.draw(
+                tactile[patch.name],
+                np.reshape(hands, (-1, 3)),
+                physics.hand_radius,
+                physics.sticker_position() if on_it else None,
+                physics.sticker_radius,
             )
+            if self._label:
+                draw.text((x, y), patch.name, fill=_TEXT, font=self._font)
+            frame.paste(image, (x, y + self._label))
+            y += self._label + image.size[1] + 8
+        if caption:
+            draw.text((x, y), caption, fill=_TEXT, font=self._font)
         return np.asarray(frame)
 
     def close(self) -> None:

@@ -120,9 +120,10 @@ def record_episode(
             final = t == total or time_step.last()
             action = None if final else policy(time_step)
             caption = f"t = {t:4d}   sticker {'on ' if info['sticker_attached'] else 'off'}"
-            caption += f"   hand height {1e3 * info['hand_position'][2]:4.1f} mm"
+            heights = [hand["position"][2] for hand in info["hands"].values()]
+            caption += f"   hand height {' '.join(f'{1e3 * h:4.1f}' for h in heights)} mm"
             frame = frames.render(
-                env.physics, time_step.observation["tactile"], task.sticker_attached, caption
+                env.physics, time_step.observation, task.sticker_attached, caption
             )
             if trace is not None:
                 values.append(math.nan if final else float(trace()))

@@ -97,6 +97,12 @@ class SelfPriorAgent(nn.Module):
     ) -> None:
         super().__init__()
         self.config = config
+        patches = [key for key in observation_spec if key != "proprioception"]
+        if patches != ["tactile"]:
+            raise ValueError(
+                f"the agent's encoder takes one skin patch, observed as 'tactile'; "
+                f"{config.training.task!r} has the patches {patches}"
+            )
         tactile_shape = tuple(observation_spec["tactile"].shape)
         proprio = observation_spec["proprioception"]
         self.n_actions = int(action_spec.shape[0])
