@@ -10,8 +10,9 @@ blocks.
 
     python benchmarks/env_speed.py [--task sticker_reach] [--steps 20000] [--repeats 7]
 
-Issue 2's target: >= 20,000 env steps/s on the project's 2-core CPU machine (peer infant touch
-environments: ~456 steps/s).
+Targets (:data:`TARGETS`): >= 20,000 env steps/s on the project's 2-core CPU machine for the
+one-armed bodies, >= 10,000 for the whole infant (10 joints, five patches); peer infant touch
+environments: ~456 steps/s. The cost per 1,000 taxels compares skins of different sizes.
 """
 
 from __future__ import annotations
@@ -29,6 +30,8 @@ import numpy as np
 
 from selfprior_mj import tasks  # imports mujoco after choosing MUJOCO_GL
 
+TARGETS = {"sticker_reach_infant": 10_000}
+"""Steps per second a task must reach (default :data:`TARGET`)."""
 TARGET = 20_000
 
 
@@ -68,14 +71,18 @@ def main() -> int:
         args.task, seed=0, attach_step=0, episode_length=10**9, removal_steps=10**9
     )
     resting.reset()
-    grid, radius = resting.physics.tactile_grid, resting.physics.sticker_radius
+    radius = resting.physics.sticker_radius
     rng = np.random.default_rng(1)
-    for _ in range(10**6):  # babble until the hand presses the skin, then put the sticker there
-        u, v, w = resting.physics.hand_position()
-        if w <= 0.001 and grid.contains(u, v, margin=radius):
+    found = None
+    for _ in range(10**6):  # babble until a hand presses the skin, then put the sticker there
+        for patch, (u, v, w) in resting.physics.hands_on_skin():
+            if w <= 0.001 and patch.grid.contains(u, v, margin=radius):
+                found = patch.name, u, v
+                break
+        if found:
             break
         resting.step(rng.uniform(-1, 1, resting.action_spec().shape))
-    resting.task.attach_sticker(resting.physics, position=(u, v))
+    resting.task.attach_sticker(resting.physics, position=found[1:], patch=found[0])
     still = np.zeros(resting.action_spec().shape)
 
     def on_sticker() -> None:
@@ -87,12 +94,16 @@ def main() -> int:
     env_rate = _median_rate(babbling, args.steps, args.repeats)
     worst_rate = _median_rate(on_sticker, args.steps, args.repeats)
     bare_rate = _median_rate(bare, args.steps, args.repeats)
-    lit = int((resting.task.get_observation(resting.physics)["tactile"] > 0).sum())
+    observation = resting.task.get_observation(resting.physics)
+    patches = env.physics.patches
+    lit = sum(int((observation[patch.name] > 0).sum()) for patch in patches)
+    taxels = sum(int(np.prod(patch.grid.shape)) for patch in patches)
+    target = TARGETS.get(args.task, TARGET)
 
     print(
         f"task {args.task}: {len(env.physics.controlled_joints)} controlled joints, "
-        f"{np.prod(env.physics.tactile_grid.shape)} taxels; median of {args.repeats} x "
-        f"{args.steps} steps, single thread"
+        f"{len(env.physics.hands)} hand(s), {len(patches)} patch(es) of {taxels} taxels; "
+        f"median of {args.repeats} x {args.steps} steps, single thread"
     )
     print(f"  bare mj_step         {bare_rate:>10,.0f} steps/s  ({1e6 / bare_rate:6.1f} us/step)")
     print(f"  env.step, babbling   {env_rate:>10,.0f} steps/s  ({1e6 / env_rate:6.1f} us/step)")
@@ -104,12 +115,16 @@ def main() -> int:
         f"  ratio env.step / mj_step = {env_rate / bare_rate:.3f} babbling, "
         f"{worst_rate / bare_rate:.3f} on the sticker"
     )
-    slowest = min(env_rate, worst_rate)
-    verdict = "meets" if slowest >= TARGET else "MISSES"
     print(
-        f"  target >= {TARGET:,} env steps/s: {verdict} it ({slowest / TARGET:.2f}x, slowest case)"
+        f"  per 1,000 taxels: {1e9 / env_rate / taxels:.1f} us/step babbling, "
+        f"{1e9 / worst_rate / taxels:.1f} on the sticker"
     )
-    return 0 if slowest >= TARGET else 1
+    slowest = min(env_rate, worst_rate)
+    verdict = "meets" if slowest >= target else "MISSES"
+    print(
+        f"  target >= {target:,} env steps/s: {verdict} it ({slowest / target:.2f}x, slowest case)"
+    )
+    return 0 if slowest >= target else 1
 
 
 if __name__ == "__main__":
