@@ -99,6 +99,13 @@ class EncoderConfig:
     embedding: int = 64
     """Integrated embedding size o_t (Table 3, "Integrated embedding size"): the two modalities'
     embeddings are summed."""
+    tactile_given_pose: bool = False
+    """Whether the tactile decoder also sees the decoded joint positions: the tactile image of
+    Eq. 20's likelihood p(o^tac | h, s) is then decoded from the latent state and from the
+    proprioception the same state decodes (its gradient stopped), summed into the
+    deconvolution's seed as the encoder sums its two modalities. A hand's own touch follows from
+    the arm's pose, so the latent is left to carry what the pose does not explain, a sticker.
+    The paper decodes each modality from the state alone (``False``)."""
 
     def __post_init__(self) -> None:
         _check_choices(self)

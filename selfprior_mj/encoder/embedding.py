@@ -121,7 +121,19 @@ class ConvTranspose2d(nn.ConvTranspose2d):
 
 
 class Decoder(nn.Module):
-    """Embedding -> tactile image (logits-free mean in [0, 1] via sigmoid) and proprioception."""
+    """Embedding -> tactile image (logits-free mean in [0, 1] via sigmoid) and proprioception.
+
+    With ``config.tactile_given_pose`` the tactile image is decoded from the embedding and the
+    decoded proprioception (its gradient stopped, so the tactile loss does not bend the pose's
+    decoder): an MLP of the encoder's proprioception sizes maps the pose into the
+    deconvolution's seed, where it is summed with the embedding's projection.
+
+    Example:
+        >>> config = EncoderConfig(tactile_given_pose=True)
+        >>> tactile, pose = Decoder(config, (80, 30), 3)(torch.zeros(5, 64))
+        >>> tactile.shape, pose.shape
+        (torch.Size([5, 80, 30]), torch.Size([5, 3]))
+    """
 
     def __init__(
         self, config: EncoderConfig, tactile_shape: tuple[int, int], n_joints: int
@@ -145,11 +157,20 @@ class Decoder(nn.Module):
         self.proprioception = _mlp(
             [config.embedding] + [config.mlp_hidden] * config.mlp_layers + [n_joints]
         )
+        self.pose_in = (
+            _mlp([n_joints] + [config.mlp_hidden] * config.mlp_layers + [seed])
+            if config.tactile_given_pose
+            else None
+        )
 
     def forward(self, embedding: Tensor) -> tuple[Tensor, Tensor]:
         """``(..., E)`` -> tactile logits ``(..., U, V)`` and proprioception ``(..., n)``."""
         batch = embedding.shape[:-1]
-        x = self.tactile_in(embedding).reshape(-1, *self.seed_shape)
+        proprioception = self.proprioception(embedding)
+        x = self.tactile_in(embedding)
+        if self.pose_in is not None:
+            x = x + self.pose_in(proprioception.detach())
+        x = x.reshape(-1, *self.seed_shape)
         image = self.tactile(x)[:, 0]
         along, across = self.tactile_shape
         pad_u, pad_v = along - image.shape[-2], across - image.shape[-1]
@@ -160,4 +181,4 @@ class Decoder(nn.Module):
                 mode="replicate",
             )[:, 0]
         image = image[..., :along, :across]
-        return image.reshape(*batch, along, across), self.proprioception(embedding)
+        return image.reshape(*batch, along, across), proprioception
