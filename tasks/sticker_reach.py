@@ -62,10 +62,10 @@ def _stop_on_the_skin(physics: InfantPhysics, previous: np.ndarray, step: np.nda
     lowers the hand take a common fraction of their move, the largest that keeps the hand on or
     above the skin (found by false position, to within :data:`_SKIN_TOLERANCE`, then by
     bisection where the height steps: a hand meeting the edge of a higher patch stops there, to
-    within :data:`_EDGE_FRACTION` of the move); the other joints take their full move. If the others alone take the hand below the skin, the pose is
-    left below it and the workspace rule discards the action. With several hands, the height is
-    that of the lowest of the hands the step takes below their skin; a hand the step leaves
-    above its skin does not stop the others.
+    within :data:`_EDGE_FRACTION` of the move); the other joints take their full move. If the
+    others alone take the hand below the skin, the pose is left below it and the workspace rule
+    discards the action. With several hands, the height is that of the lowest of the hands the
+    step takes below their skin; a hand the step leaves above its skin does not stop the others.
     """
     joints = physics.controlled_joints
     sinking = [
