@@ -68,14 +68,12 @@ def _stop_on_the_skin(physics: InfantPhysics, previous: np.ndarray, step: np.nda
     step takes below their skin; a hand the step leaves above its skin does not stop the others.
     """
     joints = physics.controlled_joints
-    sinking = [
-        i for i, (_, position) in enumerate(physics.hands_on_skin()) if position[2] < _BELOW_SKIN
-    ]
-    height = _clearance(physics, hands=sinking)
+    sinking = [i for i, height in enumerate(physics.skin_heights()) if height < _BELOW_SKIN]
+    height = min(physics.skin_heights(sinking))
 
     def height_at(positions: np.ndarray) -> float:
         physics.set_joint_positions(positions)
-        return _clearance(physics, hands=sinking)
+        return min(physics.skin_heights(sinking))
 
     start = height_at(previous)
     lowering = np.zeros(len(step), dtype=bool)
@@ -108,15 +106,10 @@ def _stop_on_the_skin(physics: InfantPhysics, previous: np.ndarray, step: np.nda
     height_at(joints.clip(previous + keep + low * scale))
 
 
-def _clearance(
-    physics: InfantPhysics, on_skin: list | None = None, hands: list[int] | None = None
-) -> float:
-    """The lowest hand's height above the skin under it (m): negative when a hand is below it
-    (``on_skin``: :meth:`~selfprior_mj.body.InfantPhysics.hands_on_skin`, if already read;
-    ``hands``: only these, by index)."""
-    on_skin = on_skin or physics.hands_on_skin()
-    chosen = range(len(on_skin)) if hands is None else hands
-    return min(float(on_skin[i][1][2]) for i in chosen)
+def _clearance(on_skin: list) -> float:
+    """The lowest hand's height above the skin under it (m), negative when a hand is below it;
+    ``on_skin``: :meth:`~selfprior_mj.body.InfantPhysics.hands_on_skin`."""
+    return min(position[2] for _, position in on_skin)
 
 
 class StickerReach(base.Task):
@@ -227,13 +220,13 @@ class StickerReach(base.Task):
                 f"action must have shape ({len(joints)},) for joints {joints.names}, "
                 f"got {action.shape}"
             )
-        if not np.isfinite(action).all():
+        if not all(map(math.isfinite, action.tolist())):  # (cheaper than numpy's on a few)
             raise ValueError(f"action must be finite, got {action}")
         previous = physics.joint_positions()
         step = joints.step_sizes * np.minimum(np.maximum(action, -1.0), 1.0)
         physics.set_joint_positions(joints.clip(previous + step))
         on_skin = physics.hands_on_skin()
-        if _clearance(physics, on_skin) < _BELOW_SKIN:
+        if _clearance(on_skin) < _BELOW_SKIN:
             _stop_on_the_skin(physics, previous, step)
             on_skin = physics.hands_on_skin()
         self._action_discarded = not self._on_workspace(on_skin)
@@ -363,8 +356,7 @@ class StickerReach(base.Task):
 
     def _on_workspace(self, on_skin: list) -> bool:
         limit = self.workspace_margin + 1e-12
-        for patch, position in on_skin:
-            u, v, w = position.tolist()
+        for patch, (u, v, w) in on_skin:
             if w < _BELOW_SKIN or patch.grid.distance_to_surface(u, v) > limit:
                 return False
         return True
@@ -373,34 +365,19 @@ class StickerReach(base.Task):
         """Hand and sticker touch when their centres are this close (m): the sum of the radii."""
         return physics.hand_radius + physics.sticker_radius
 
-    def _hand_distances(self, physics: InfantPhysics) -> dict[str, float]:
-        """3-D distance (m) from each hand that can press the sticker's patch to the sticker."""
-        patch = physics.patch(physics.sticker_patch)
-        su, sv = physics.sticker_position().tolist()
-        distances = {}
-        for h in patch.hands:
-            hand = physics.hands[h]
-            u, v, w = physics.hand_position(hand, patch.name).tolist()
-            distances[hand] = math.sqrt((u - su) ** 2 + (v - sv) ** 2 + w * w)
-        return distances
-
     def hand_to_sticker_distance(self, physics: InfantPhysics) -> float:
         """3-D distance (m) from the nearest hand's centre to the sticker centre; ``nan`` with no
         sticker."""
         if not self._sticker_attached:
             return math.nan
-        if len(physics.hands) == 1 and len(physics.patches) == 1:  # the same, more directly
-            u, v, w = physics.hand_position().tolist()
-            su, sv = physics.sticker_position().tolist()
-            return math.sqrt((u - su) ** 2 + (v - sv) ** 2 + w * w)
-        return min(self._hand_distances(physics).values(), default=math.inf)
+        return min(physics.hand_to_sticker_distances().values(), default=math.inf)
 
     def hand_nearest_sticker(self, physics: InfantPhysics) -> str | None:
         """The hand nearest the attached sticker (the one that reaches, when one does); ``None``
         with no sticker."""
         if not self._sticker_attached:
             return None
-        distances = self._hand_distances(physics)
+        distances = physics.hand_to_sticker_distances()
         return min(distances, key=distances.get) if distances else None
 
     @property

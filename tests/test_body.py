@@ -123,3 +123,22 @@ def test_a_body_without_skin_is_rejected_with_what_it_lacks() -> None:
     with pytest.raises(ValueError, match="no skin.*_shape"):
         patches_from_model(model, [1])
     assert ControlledJoints.from_model(model).names == ("j",)
+
+
+def test_a_hand_with_no_skin_it_can_press_is_rejected_when_the_body_loads() -> None:
+    # two hands, and the only patch rides on the right hand's own forearm
+    xml = """<mujoco>
+      <custom><numeric name="tactile_range" data="0.01"/>
+              <numeric name="skin_shape" data="8 3"/></custom>
+      <worldbody><body name="trunk">
+        <body name="right"><joint name="r" range="-1 1"/>
+          <geom name="right_hand" size=".006"/>
+          <site name="skin" type="box" size=".004 .0015 .0001"/></body>
+        <body name="left"><joint name="l" range="-1 1"/><geom name="left_hand" size=".006"/>
+        </body>
+        <site name="sticker" type="cylinder" size=".004 .0001"/>
+      </body></worldbody>
+      <actuator><general joint="r" ctrlrange="-1 1"/><general joint="l" ctrlrange="-1 1"/>
+      </actuator></mujoco>"""
+    with pytest.raises(ValueError, match="'right_hand' can press no patch"):
+        InfantPhysics.from_xml_string(xml)

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
@@ -101,9 +102,21 @@ class ControlledJoints:
 
     def clip(self, positions: np.ndarray) -> np.ndarray:
         """``positions`` clipped to the joint ranges."""
-        # np.minimum/np.maximum rather than np.clip: the same result with less overhead on
-        # these few-element arrays, which counts in the task's every step.
-        return np.minimum(np.maximum(positions, self.ranges[:, 0]), self.ranges[:, 1])
+        # np.minimum/np.maximum on the limits' own arrays rather than np.clip on slices: the
+        # same result with less overhead on these few-element arrays, in the task's every step.
+        return np.minimum(np.maximum(positions, self._low), self._high)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_low", np.ascontiguousarray(self.ranges[:, 0]))
+        object.__setattr__(self, "_high", np.ascontiguousarray(self.ranges[:, 1]))
+
+
+class _Placement(NamedTuple):
+    """The hands on the skin at one pose (:meth:`InfantPhysics._place`)."""
+
+    key: tuple  # the pose: the joints' positions and the hands' centres
+    positions: list[dict[int, tuple[float, float, float]]]  # [hand][patch it presses]: (u, v, w)
+    under: list[int]  # [hand]: the patch under it
 
 
 class InfantPhysics(dm_mujoco.Physics):
@@ -172,24 +185,39 @@ class InfantPhysics(dm_mujoco.Physics):
             hand: [i for i, patch in enumerate(self.patches) if h in patch.hands]
             for h, hand in enumerate(self.hands)
         }
+        for hand, pressable in self._pressable.items():
+            if not pressable:
+                raise ValueError(
+                    f"hand {hand!r} can press no patch of this body (every patch rides on its "
+                    "own limb): a body needs skin under each hand"
+                )
         self._patch_xpos = [raw.site_xpos[p.site_id] for p in self.patches]
         self._patch_xmat = [raw.site_xmat[p.site_id].reshape(3, 3) for p in self.patches]
         # Grid coordinates are measured from the grid's corner, the site frame from its centre.
         self._patch_corner = [
             np.array([0.5 * s for s in p.grid.size] + [0.0]) for p in self.patches
         ]
-        # The same, stacked, to place every hand on every patch at once (several hands): views
-        # of the sites from the first patch's to the last's (other sites among them are
-        # computed and not read) and of every hand.
+        # What _place reads at each pose: the hands' centres and the frames of the sites from the
+        # first patch's to the last's (other sites among them are read and not used).
         first, last = self.patches[0].site_id, self.patches[-1].site_id + 1
-        self._span_xpos = raw.site_xpos[first:last]
-        self._span_xmat = raw.site_xmat[first:last].reshape(-1, 3, 3)
-        self._span_corner = np.zeros((last - first, 3))
-        self._span_index = [p.site_id - first for p in self.patches]
-        self._span_corner[self._span_index] = self._patch_corner
         self._hand_views = list(self._hand_xpos.values())  # the same views, in hand order
-        self._placed = None  # the last pose's hands on patches (_hands_on_patches)
-        self._one_and_one = len(self.hands) == 1 and len(self.patches) == 1  # the paper's case
+        self._hand_order = {hand: h for h, hand in enumerate(self.hands)}
+        self._span_xpos = raw.site_xpos[first:last]
+        self._span_xmat = raw.site_xmat[first:last]  # (sites, 9), row-major
+        # per hand, of each patch it can press: its index, site and corner (for _row), and
+        # its size and touch range (for _nearest)
+        self._pressed_frames = [
+            [
+                (i, self.patches[i].site_id - first, *self._patch_corner[i][:2].tolist())
+                for i in pressable
+            ]
+            for pressable in self._pressable.values()
+        ]
+        self._pressed = [
+            [(i, *self.patches[i].grid.size, self.patches[i].grid.touch_range) for i in pressable]
+            for pressable in self._pressable.values()
+        ]
+        self._placement: _Placement | None = None
 
     # -- names ------------------------------------------------------------------------------
 
@@ -255,10 +283,11 @@ class InfantPhysics(dm_mujoco.Physics):
         """A hand's centre in a patch's grid coordinates ``(u, v, w)``: ``w`` is its height above
         that skin."""
         name = self._hand(hand)
-        if len(self.hands) == 1:
-            return self.to_grid(self._hand_xpos[name], patch)
-        positions = self._hands_on_patches()[0]
-        return positions[self.hands.index(name), self._patch_index[self.patch(patch).name]].copy()
+        i = self._patch_index[self.patch(patch).name]
+        row = self._place().positions[self._hand_order[name]]
+        if i in row:
+            return np.array(row[i])
+        return self._grid_position(self._hand_xpos[name], i)  # a patch on the hand's own limb
 
     def hand_world_position(self, hand: str | None = None) -> np.ndarray:
         """A hand's centre in world coordinates (metres), a copy."""
@@ -267,50 +296,68 @@ class InfantPhysics(dm_mujoco.Physics):
     def _grid_position(self, world_position: np.ndarray, i: int) -> np.ndarray:
         return (world_position - self._patch_xpos[i]) @ self._patch_xmat[i] + self._patch_corner[i]
 
-    def _hands_on_patches(self) -> tuple[np.ndarray, list]:
-        """Every hand's grid coordinates on every patch, ``(hands, patches, 3)``, with the same
-        as nested lists and the index of the skin under each hand (:meth:`_nearest`).
+    def _place(self) -> _Placement:
+        """Every hand's grid coordinates on each patch it can press and the patch under each
+        hand (:meth:`_nearest`), at the current pose.
 
-        Kept for the pose it was computed at, which the joints and the hands' centres name:
-        the task reads them several times a step (the workspace, the skin's floor, touch,
-        reach), and nothing else moves a patch.
+        Kept for the pose it was computed at, which the joints and the hands' centres name: the
+        task reads it several times a step (the workspace, the skin's floor, touch, reach), and
+        nothing else moves a patch.
         """
-        key = (self._qpos.tobytes(), *(view.tobytes() for view in self._hand_views))
-        if self._placed is not None and self._placed[0] == key:
-            return self._placed[1]
-        offsets = np.array(self._hand_views)[:, None, None, :] - self._span_xpos[None, :, None, :]
-        on_span = (offsets @ self._span_xmat)[:, :, 0, :] + self._span_corner
-        positions = on_span[:, self._span_index]
-        rows = positions.tolist()
-        under = [self._nearest(rows, h) for h in range(len(self.hands))]
-        self._placed = (key, (positions, rows, under))
-        return self._placed[1]
+        hands = [view.tolist() for view in self._hand_views]
+        key = (self._qpos.tobytes(), hands)
+        placement = self._placement
+        if placement is not None and placement.key == key:
+            return placement
+        frames = self._span_xpos.tolist(), self._span_xmat.tolist()
+        positions = [self._row(h, hand, frames) for h, hand in enumerate(hands)]
+        under = [
+            self._nearest(row, rule) for row, rule in zip(positions, self._pressed, strict=True)
+        ]
+        self._placement = _Placement(key, positions, under)
+        return self._placement
 
-    def _on_skin(self, hand: str) -> tuple[int, np.ndarray]:
-        candidates = self._pressable[hand]
-        if len(candidates) == 1:
-            return candidates[0], self._grid_position(self._hand_xpos[hand], candidates[0])
-        if not candidates:
-            raise ValueError(f"hand {hand!r} can press no patch of this body")
-        positions, _, under = self._hands_on_patches()
-        h = self.hands.index(hand)
-        return under[h], positions[h, under[h]].copy()
+    def _row(self, h: int, hand: list[float], frames: tuple[list, list]) -> dict[int, tuple]:
+        """Hand ``h``, centred at ``hand`` (world, metres), in the grid coordinates ``(u, v, w)``
+        of each patch it can press, by patch index; ``frames``: the sites' origins and axes as
+        lists.
 
-    def _nearest(self, rows: list, h: int) -> int:
-        """Of the patches hand ``h`` presses, the one nearest it in-plane (the lowest of
-        equals), leaving out those the hand is more than the touch range below (a hand that
-        far under a raised arm is under the arm, not in its skin) unless all are; from
-        :meth:`_hands_on_patches` as nested lists (plain floats: on these few numbers, much
-        faster than array operations)."""
-        candidates = self._pressable[self.hands[h]]
-        above = [i for i in candidates if rows[h][i][2] >= -self.patches[i].grid.touch_range]
+        The arithmetic is :meth:`to_grid`'s, ``(x - origin) @ xmat + corner``, written out on
+        plain floats: on these few numbers several times faster than array operations, and the
+        same bits.
+        """
+        x, y, z = hand
+        origins, axes = frames
+        row = {}
+        for i, site, corner_u, corner_v in self._pressed_frames[h]:
+            ox, oy, oz = origins[site]
+            m0, m1, m2, m3, m4, m5, m6, m7, m8 = axes[site]
+            dx, dy, dz = x - ox, y - oy, z - oz
+            row[i] = (
+                dx * m0 + dy * m3 + dz * m6 + corner_u,
+                dx * m1 + dy * m4 + dz * m7 + corner_v,
+                dx * m2 + dy * m5 + dz * m8 + 0.0,
+            )
+        return row
+
+    @staticmethod
+    def _nearest(row: dict, rule: list[tuple]) -> int:
+        """Of the patches a hand presses, the one nearest it in-plane (the lowest of equals),
+        leaving out those the hand is more than the touch range below (a hand that far under a
+        raised arm is under the arm, not in its skin) unless all are.
+
+        ``row``: the hand's ``(u, v, w)`` by patch index; ``rule``: ``(patch, size_u, size_v,
+        touch_range)`` of each patch it presses.
+        """
+        if len(rule) == 1:
+            return rule[0][0]
+        above = [entry for entry in rule if row[entry[0]][2] >= -entry[3]]
         best, best_key = -1, None
-        for i in above or candidates:
-            u, v, w = rows[h][i]
-            size_u, size_v = self.patches[i].grid.size
-            du = max(-u, u - size_u, 0.0)
-            dv = max(-v, v - size_v, 0.0)
-            key = (math.hypot(du, dv), w)
+        for i, size_u, size_v, _ in above or rule:
+            u, v, w = row[i]
+            du = -u if u < 0.0 else (u - size_u if u > size_u else 0.0)
+            dv = -v if v < 0.0 else (v - size_v if v > size_v else 0.0)
+            key = (du * du + dv * dv, w)
             if best_key is None or key < best_key:
                 best, best_key = i, key
         return best
@@ -322,16 +369,45 @@ class InfantPhysics(dm_mujoco.Physics):
         range below does not count (the hand is under that limb), unless every patch is so.
         The workspace rule and the skin's floor (``tasks.sticker_reach``) hold a hand to this
         patch."""
-        i, position = self._on_skin(self._hand(hand))
-        return self.patches[i].name, position
+        h = self._hand_order[self._hand(hand)]
+        placement = self._place()
+        i = placement.under[h]
+        return self.patches[i].name, np.array(placement.positions[h][i])
 
-    def hands_on_skin(self) -> list[tuple[Patch, np.ndarray]]:
-        """:meth:`skin_under` of every hand, in :attr:`hands` order, as ``(patch, (u, v, w))``."""
-        if len(self.hands) == 1:
-            i, position = self._on_skin(self.hands[0])
-            return [(self.patches[i], position)]
-        positions, _, under = self._hands_on_patches()
-        return [(self.patches[i], positions[h, i].copy()) for h, i in enumerate(under)]
+    def hands_on_skin(self) -> list[tuple[Patch, tuple[float, float, float]]]:
+        """:meth:`skin_under` of every hand, in :attr:`hands` order, as ``(patch, (u, v, w))``
+        with plain floats."""
+        placement = self._place()
+        return [
+            (self.patches[i], row[i])
+            for row, i in zip(placement.positions, placement.under, strict=True)
+        ]
+
+    def skin_heights(self, hands: list[int] | None = None) -> list[float]:
+        """Each hand's height (m) above the skin under it (:meth:`skin_under`; negative below
+        it), in :attr:`hands` order, or of the hands of index ``hands`` only. With ``hands`` it
+        places only those hands and only on the patches they press: the skin's floor asks it at
+        many trial poses."""
+        if hands is None:
+            return [position[2] for _, position in self.hands_on_skin()]
+        frames = self._span_xpos.tolist(), self._span_xmat.tolist()
+        heights = []
+        for h in hands:
+            row = self._row(h, self._hand_views[h].tolist(), frames)
+            heights.append(row[self._nearest(row, self._pressed[h])][2])
+        return heights
+
+    def hand_to_sticker_distances(self) -> dict[str, float]:
+        """3-D distance (m) from the centre of each hand that can press the sticker's patch to the
+        sticker's centre (where it was last placed, on :attr:`sticker_patch`)."""
+        i = self._patch_index[self._sticker_patch]
+        su, sv = self._sticker_uv.tolist()
+        positions = self._place().positions
+        distances = {}
+        for h in self.patches[i].hands:
+            u, v, w = positions[h][i]
+            distances[self.hands[h]] = math.sqrt((u - su) ** 2 + (v - sv) ** 2 + w * w)
+        return distances
 
     # -- the sticker (its attached/detached state belongs to the task) ----------------------
 
@@ -387,37 +463,18 @@ class InfantPhysics(dm_mujoco.Physics):
         """Every patch's tactile frame for the current pose, by patch name: float32 of the
         patch's shape in [0, 1], pressed by the hands that can press it and by the sticker on
         its patch."""
-        if self._one_and_one:  # the same frame, without the general case's bookkeeping
-            patch = self.patches[0]
-            return {
-                patch.name: patch.grid.read(
-                    self._grid_position(self._hand_views[0], 0),
-                    self.hand_radius,
-                    self._sticker_uv if sticker_on else None,
-                    self.sticker_radius,
-                )
-            }
+        positions = self._place().positions
+        sticker = self._sticker_patch if sticker_on else None
         frames = {}
-        several = self._hands_on_patches()[1] if len(self.hands) > 1 else None
         for i, patch in enumerate(self.patches):
-            if several is None:
-                hands = [self._grid_position(self._hand_views[h], i) for h in patch.hands]
-            else:
-                hands = [several[h][i] for h in patch.hands]
-            sticker = (
-                self._sticker_uv if sticker_on and patch.name == self._sticker_patch else None
-            )
             frames[patch.name] = patch.grid.read(
-                hands[0] if len(hands) == 1 else hands,
+                [positions[h][i] for h in patch.hands],
                 self.hand_radius,
-                sticker,
+                self._sticker_uv if patch.name == sticker else None,
                 self.sticker_radius,
             )
         return frames
 
     def tactile(self, sticker_on: bool) -> np.ndarray:
         """The tactile frame of the body's only patch (:meth:`touch` gives every patch's)."""
-        sticker = self._sticker_uv if sticker_on else None
-        return self.tactile_grid.read(
-            self.hand_position(), self.hand_radius, sticker, self.sticker_radius
-        )
+        return self.touch(sticker_on)[self.patch().name]

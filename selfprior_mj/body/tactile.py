@@ -72,6 +72,8 @@ class TactileGrid:
     _centres_u: np.ndarray = field(init=False, repr=False, compare=False)
     _centres_v: np.ndarray = field(init=False, repr=False, compare=False)
     _pitch: tuple[float, float] = field(init=False, repr=False, compare=False)
+    # the last sticker's place and its taxels (a sticker stays put on its patch for many frames)
+    _sticker_disk: list = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         n_u, n_v = (int(n) for n in self.shape)
@@ -87,6 +89,7 @@ class TactileGrid:
         object.__setattr__(self, "_pitch", (p_u, p_v))
         object.__setattr__(self, "_centres_u", (np.arange(n_u) + 0.5) * p_u)
         object.__setattr__(self, "_centres_v", (np.arange(n_v) + 0.5) * p_v)
+        object.__setattr__(self, "_sticker_disk", [None, None])
 
     @classmethod
     def from_site(cls, model: mujoco.MjModel, site: str) -> TactileGrid:
@@ -173,16 +176,23 @@ class TactileGrid:
 
     def press(self, out: np.ndarray, u: float, v: float, radius: float, intensity: float) -> None:
         """Raises the taxels whose centres lie in the disk ``(u, v, radius)`` to ``intensity``."""
-        if intensity <= 0.0:
-            return
-        if not (-radius <= u <= self.size[0] + radius and -radius <= v <= self.size[1] + radius):
-            return  # the disk misses the surface: no taxel centre can lie in it
-        disk = self._disk(u, v, radius)
-        if disk is None:
-            return
-        rows, cols, inside = disk
-        patch = out[rows, cols]
-        np.maximum(patch, np.float32(intensity), out=patch, where=inside)
+        if intensity > 0.0 and self._meets(u, v, radius):
+            self._draw(out, u, v, radius, intensity)
+
+    def _meets(self, u: float, v: float, radius: float) -> bool:
+        """Whether the disk ``(u, v, radius)`` can cover a taxel centre: a cheap test on its
+        bounding box that spares most misses the cost of :meth:`_draw`."""
+        return -radius <= u <= self.size[0] + radius and -radius <= v <= self.size[1] + radius
+
+    def _draw(self, out: np.ndarray, u: float, v: float, radius: float, intensity: float) -> None:
+        self._stamp(out, self._disk(u, v, radius), intensity)
+
+    @staticmethod
+    def _stamp(out: np.ndarray, disk: tuple | None, intensity: float) -> None:
+        if disk is not None:
+            rows, cols, inside = disk
+            patch = out[rows, cols]
+            np.maximum(patch, np.float32(intensity), out=patch, where=inside)
 
     def touches(self, hand: tuple[float, float, float] | np.ndarray, hand_radius: float) -> bool:
         """Whether a hand at ``(u, v, w)`` presses any taxel: what :meth:`read` would show of it,
@@ -216,12 +226,19 @@ class TactileGrid:
             hands = [hand]
         else:
             hands = hand
+        touch_range = self.touch_range
         for u, v, w in hands:
-            if w <= self.touch_range:
-                self.press(frame, u, v, hand_radius, self.intensity(w))
+            # (w == touch_range presses with intensity 0: nothing)
+            if w < touch_range and self._meets(u, v, hand_radius):
+                self._draw(frame, u, v, hand_radius, self.intensity(w))
         if sticker is not None:
             su, sv = np.asarray(sticker, dtype=float).tolist()
-            self.press(frame, su, sv, sticker_radius, 1.0)
+            place, disk = self._sticker_disk
+            if place != (su, sv, sticker_radius):
+                place = (su, sv, sticker_radius)
+                disk = self._disk(su, sv, sticker_radius) if self._meets(*place) else None
+                self._sticker_disk[:] = place, disk
+            self._stamp(frame, disk, 1.0)
         return frame
 
 
