@@ -475,7 +475,7 @@ def test_runs_pool_into_the_protocols_outputs(trained_run, tmp_path) -> None:
         "| random",
         "| babbler",
     ]
-    for key in ("fig8a", "fig8b", "removal_times", "time_to_touch"):
+    for key in ("fig8a", "fig8b", "removal_times", "time_to_touch", "per_run_rates"):
         with Image.open(paths[key]) as image:
             assert image.format == "PNG" and min(image.size) > 200
 

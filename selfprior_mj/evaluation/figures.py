@@ -9,6 +9,10 @@ r"""Figures of the continuous experiment's evaluation, styled after the paper's 
   episodes of all runs, aligned at attachment (left) and at removal (right).
 - :func:`plot_removal_times`: when the hand first touched and when it removed the sticker,
   agent against the random baseline, as fractions of each policy's episodes.
+- :func:`plot_time_to_touch`: the cumulative fraction of episodes touched, for every policy.
+- :func:`plot_per_run_rates`: each training run's reach, removal and quick reach with their
+  intervals, beside its phantom, the pooled rate over runs and the controls'. A result is a
+  distribution over training seeds; this is the figure that shows it.
 
 Each takes a :class:`~selfprior_mj.evaluation.protocol.ProtocolResult` and writes one PNG.
 """
@@ -28,7 +32,13 @@ import numpy as np
 if TYPE_CHECKING:
     from selfprior_mj.evaluation.protocol import Episode, ProtocolResult
 
-__all__ = ["plot_efe", "plot_removal_times", "plot_tactile_strip", "plot_time_to_touch"]
+__all__ = [
+    "plot_efe",
+    "plot_per_run_rates",
+    "plot_removal_times",
+    "plot_tactile_strip",
+    "plot_time_to_touch",
+]
 
 _HAND, _STICKER, _SURROUND = "#e6281e", "#286eff", "#6e6e6e"
 _AGENT, _RANDOM = "tab:orange", "tab:grey"
@@ -265,4 +275,75 @@ def plot_time_to_touch(result: ProtocolResult, path: str | Path) -> Path:
     axis.set_ylabel("fraction of episodes touched")
     axis.set_title("Time to first touch, the agent and its controls", fontsize=10)
     axis.legend(fontsize=8, loc="lower right")
+    return _save(fig, path)
+
+
+def plot_per_run_rates(result: ProtocolResult, path: str | Path) -> Path:
+    """Each training run's rates, one panel per rate (reach, removal, reach within the
+    protocol's ``quick_window``): the agent's rate on the evaluation seeds with its interval
+    (``ProtocolResult.per_run``), its phantom's rate beside it, the pooled rate over runs with
+    its interval over runs (the band, :func:`~selfprior_mj.evaluation.protocol.bootstrap_over_runs`)
+    and the controls' rates on the same seeds (the training babbler dashed, unbiased random
+    dotted)."""
+    quick = result.config.quick_window
+    rates = {
+        "reach_rate": "reach",
+        "removal_rate": "removal",
+        "quick_reach_rate": f"reach within {quick} steps",
+    }
+    agent, phantom = result.per_run(), result.per_run("phantom")
+    runs = list(agent)
+    summary = result.summary()
+    x = np.arange(len(runs))
+    fig, axes = plt.subplots(
+        1,
+        len(rates),
+        figsize=(2.2 + 1.6 * len(rates) + 0.35 * len(runs), 3.4),
+        sharey=True,
+        constrained_layout=True,
+    )
+    for axis, (rate, title) in zip(np.atleast_1d(axes), rates.items(), strict=True):
+        pooled = summary.get("agent", {}).get(rate)
+        if pooled is not None:
+            spread = pooled.get("over_runs")
+            if spread and spread["ci"]:
+                axis.axhspan(*spread["ci"], color=_AGENT, alpha=0.15, lw=0)
+            axis.axhline(pooled["rate"], color=_AGENT, lw=1.0, label="agent, pooled")
+        for policy, style in (("babbler", "--"), ("random", ":")):
+            if policy in summary:
+                axis.axhline(
+                    summary[policy][rate]["rate"],
+                    color=_COLOURS[policy],
+                    ls=style,
+                    lw=1.2,
+                    label=policy,
+                )
+        values = np.array([agent[run][rate]["rate"] for run in runs])
+        low, high = np.array([agent[run][rate]["ci"] for run in runs]).T if runs else ([], [])
+        axis.errorbar(
+            x - 0.12,
+            values,
+            yerr=[values - low, high - values],
+            fmt="o",
+            color=_AGENT,
+            ms=5,
+            capsize=2,
+            label="agent, per run",
+        )
+        ghosts = [run for run in runs if run in phantom]
+        axis.plot(
+            [runs.index(run) + 0.12 for run in ghosts],
+            [phantom[run][rate]["rate"] for run in ghosts],
+            "o",
+            mfc="none",
+            color=_COLOURS["phantom"],
+            ms=5,
+            label="phantom, per run",
+        )
+        axis.set_xticks(x, runs, rotation=60, ha="right", fontsize=7)
+        axis.set_xlim(-0.6, len(runs) - 0.4)
+        axis.set_ylim(-0.03, 1.03)
+        axis.set_title(title, fontsize=10)
+    np.atleast_1d(axes)[0].set_ylabel(f"fraction of {len(result.config.seeds)} evaluation seeds")
+    np.atleast_1d(axes)[-1].legend(fontsize=7, loc="center left", bbox_to_anchor=(1.02, 0.5))
     return _save(fig, path)

@@ -139,9 +139,8 @@ def write_outputs(result: ProtocolResult, out_dir: str | Path) -> dict[str, Path
     - ``table.md``: the per-run table (:func:`table`);
     - ``traces.npz``: the per-step arrays of every episode (``agent_*``, ``sampled_*``,
       ``phantom_*``, ``random_*``, ``babbler_*``);
-    - ``fig8a_tactile.png``, ``fig8b_efe.png``, ``removal_times.png``, ``time_to_touch.png``:
-      see
-      :mod:`selfprior_mj.evaluation.figures`.
+    - ``fig8a_tactile.png``, ``fig8b_efe.png``, ``removal_times.png``, ``time_to_touch.png``,
+      ``per_run_rates.png``: see :mod:`selfprior_mj.evaluation.figures`.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -155,6 +154,7 @@ def write_outputs(result: ProtocolResult, out_dir: str | Path) -> dict[str, Path
         "fig8b": out / "fig8b_efe.png",
         "removal_times": out / "removal_times.png",
         "time_to_touch": out / "time_to_touch.png",
+        "per_run_rates": out / "per_run_rates.png",
     }
     report = {
         "protocol": "sticker reaching, the paper's continuous experiment (§4.2, Fig. 8)",
@@ -182,4 +182,5 @@ def write_outputs(result: ProtocolResult, out_dir: str | Path) -> dict[str, Path
     figures.plot_efe(result, paths["fig8b"])
     figures.plot_removal_times(result, paths["removal_times"])
     figures.plot_time_to_touch(result, paths["time_to_touch"])
+    figures.plot_per_run_rates(result, paths["per_run_rates"])
     return paths
