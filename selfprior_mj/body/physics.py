@@ -477,4 +477,5 @@ class InfantPhysics(dm_mujoco.Physics):
 
     def tactile(self, sticker_on: bool) -> np.ndarray:
         """The tactile frame of the body's only patch (:meth:`touch` gives every patch's)."""
-        return self.touch(sticker_on)[self.patch().name]
+        name = self.patch().name  # (refuses a body with several patches before drawing them)
+        return self.touch(sticker_on)[name]
