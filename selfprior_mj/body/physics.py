@@ -204,17 +204,19 @@ class InfantPhysics(dm_mujoco.Physics):
         self._hand_order = {hand: h for h, hand in enumerate(self.hands)}
         self._span_xpos = raw.site_xpos[first:last]
         self._span_xmat = raw.site_xmat[first:last]  # (sites, 9), row-major
-        # per hand, of each patch it can press: its index, site and corner (for _row), and
-        # its size and touch range (for _nearest)
-        self._pressed_frames = [
+        # per hand, of each patch it can press: its index, site, corner (for _row), size and
+        # touch range (for _nearest)
+        self._pressed = [
             [
-                (i, self.patches[i].site_id - first, *self._patch_corner[i][:2].tolist())
+                (
+                    i,
+                    self.patches[i].site_id - first,
+                    *self._patch_corner[i][:2].tolist(),
+                    *self.patches[i].grid.size,
+                    self.patches[i].grid.touch_range,
+                )
                 for i in pressable
             ]
-            for pressable in self._pressable.values()
-        ]
-        self._pressed = [
-            [(i, *self.patches[i].grid.size, self.patches[i].grid.touch_range) for i in pressable]
             for pressable in self._pressable.values()
         ]
         self._placement: _Placement | None = None
@@ -329,7 +331,7 @@ class InfantPhysics(dm_mujoco.Physics):
         x, y, z = hand
         origins, axes = frames
         row = {}
-        for i, site, corner_u, corner_v in self._pressed_frames[h]:
+        for i, site, corner_u, corner_v, *_ in self._pressed[h]:
             ox, oy, oz = origins[site]
             m0, m1, m2, m3, m4, m5, m6, m7, m8 = axes[site]
             dx, dy, dz = x - ox, y - oy, z - oz
@@ -346,14 +348,14 @@ class InfantPhysics(dm_mujoco.Physics):
         leaving out those the hand is more than the touch range below (a hand that far under a
         raised arm is under the arm, not in its skin) unless all are.
 
-        ``row``: the hand's ``(u, v, w)`` by patch index; ``rule``: ``(patch, size_u, size_v,
-        touch_range)`` of each patch it presses.
+        ``row``: the hand's ``(u, v, w)`` by patch index; ``rule``: ``(patch, site, corner_u,
+        corner_v, size_u, size_v, touch_range)`` of each patch it presses.
         """
         if len(rule) == 1:
             return rule[0][0]
-        above = [entry for entry in rule if row[entry[0]][2] >= -entry[3]]
+        above = [entry for entry in rule if row[entry[0]][2] >= -entry[6]]
         best, best_key = -1, None
-        for i, size_u, size_v, _ in above or rule:
+        for i, _, _, _, size_u, size_v, _ in above or rule:
             u, v, w = row[i]
             du = -u if u < 0.0 else (u - size_u if u > size_u else 0.0)
             dv = -v if v < 0.0 else (v - size_v if v > size_v else 0.0)
