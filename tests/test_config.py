@@ -28,12 +28,10 @@ LITERAL_FIELDS = [
 def test_every_field_with_a_fixed_set_of_values_is_a_literal() -> None:
     assert {f"{s}.{name}": valid for s, name, valid in LITERAL_FIELDS} == {
         "rssm.free_nats_over": ("step", "batch"),
-        "rssm.likelihood_std": ("fixed", "calibrated"),
         "self_prior.episodes": ("all", "random"),
         "self_prior.modalities": ("touch+proprioception", "touch", "proprioception"),
         "actor_critic.inputs": ("stochastic", "full"),
         "actor_critic.gradient": ("dynamics", "reinforce"),
-        "training.replay_mix": ("uniform", "quarters"),
     }
 
 
@@ -111,7 +109,16 @@ def test_a_config_json_with_a_removed_option_loads_only_where_it_held_the_kept_v
     stored = configs.cpu().to_dict()
     stored["training"] |= {"babbling": "uniform", "babbling_rests": []}
     stored["self_prior"]["representation"] = "likelihood"
+    stored["rssm"] |= {"likelihood_std": "fixed", "min_likelihood_std": 0.01}
+    stored["training"]["replay_mix"] = "uniform"
     assert Config.from_dict(stored) == configs.cpu()
+    for section, key, value in [
+        ("rssm", "likelihood_std", "calibrated"),
+        ("training", "replay_mix", "quarters"),
+    ]:
+        refused = stored | {section: stored[section] | {key: value}}
+        with pytest.raises(ValueError, match=rf"{section}.{key} = '{value}' was removed"):
+            Config.from_dict(refused)
     stored["self_prior"]["representation"] = "decoded"
     with pytest.raises(ValueError, match=r"self_prior.representation = 'decoded' was removed"):
         Config.from_dict(stored)

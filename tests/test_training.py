@@ -6,7 +6,6 @@ survive a torn write."""
 
 from __future__ import annotations
 
-import collections
 import dataclasses
 import json
 import math
@@ -222,24 +221,6 @@ def test_replay_batches_say_which_sequences_come_from_babbling() -> None:
         replay.add(_marked_episode(k, policy, sticker=False))
     batch = replay.sample(16, 4, np.random.default_rng(0))
     np.testing.assert_array_equal(batch["random"], batch["proprioception"][:, 0, 0] == 0)
-
-
-def test_replay_in_quarters_gives_each_kind_of_episode_an_equal_share() -> None:
-    """The authors' replay mix: {babbling, policy} x {sticker, none} in equal quarters of every
-    batch, however lopsided the replay (here 7 : 1 : 1 : 1 episodes)."""
-    replay = Replay(capacity=10)
-    kinds = [("random", False)] * 7 + [("random", True), ("agent", False), ("agent", True)]
-    for k, (policy, sticker) in enumerate(kinds):
-        replay.add(_marked_episode(k, policy, sticker))
-    rng = np.random.default_rng(0)
-    for batch_size in (16, 18):
-        batch = replay.sample(batch_size, 4, rng, mix="quarters")
-        counts = collections.Counter(zip(batch["random"], batch["sticker"], strict=True))
-        assert sorted(counts.values()) in ([4, 4, 4, 4], [4, 4, 5, 5])
-    uniform = replay.sample(400, 4, rng)
-    assert (uniform["random"] & ~uniform["sticker"]).mean() > 0.6  # the replay's own mixture
-    with pytest.raises(ValueError, match="unknown replay mix"):
-        replay.sample(4, 4, rng, mix="halves")
 
 
 # -- end to end, checkpoints, resume -----------------------------------------------------------

@@ -5,7 +5,6 @@ one imagination shared by acting, training, diagnostics and planning."""
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 import pytest
@@ -37,13 +36,7 @@ def test_world_model_and_imagination_shapes() -> None:
     assert (
         loss.shape == () and posterior.h.shape == (B, L, 200) and posterior.s.shape == (B, L, 30)
     )
-    assert set(terms) == {
-        "tactile_nll",
-        "proprioception_nll",
-        "kl",
-        "tactile_std",
-        "proprioception_std",
-    }
+    assert set(terms) == {"tactile_nll", "proprioception_nll", "kl"}
 
 
 def test_the_rssm_restarts_its_state_at_an_episode_start() -> None:
@@ -114,49 +107,6 @@ def test_likelihood_standard_deviations_scale_each_modality_nll() -> None:
         nll[std] = terms
     for name in ("tactile_nll", "proprioception_nll"):
         assert nll[0.5][name].item() == pytest.approx(4 * nll[1.0][name].item(), rel=1e-4)
-
-
-def test_calibrated_likelihood_std_is_each_modalitys_rms_error() -> None:
-    """The sigma-VAE's calibrated decoder: each modality's std is the root of its batch mean
-    squared error (floored), and its NLL keeps the log-std term, so that the NLL of a modality
-    predicted to within e per dimension is D (1/2 + log e) per frame."""
-    from selfprior_mj.world_model.rssm import WorldModel
-
-    config = apply_overrides(debug(), ["rssm.likelihood_std=calibrated"])
-    model = debug_agent(config).world_model
-    mean = torch.zeros(2, 4, 80, 30)
-    target = torch.full((2, 4, 80, 30), 0.1)
-    nll, std = WorldModel._gaussian_nll(model, mean, target, 1.0, (-2, -1))
-    assert std.item() == pytest.approx(0.1)
-    expected = 2400 * (0.5 + math.log(0.1))
-    torch.testing.assert_close(nll, torch.full((2, 4), expected))
-    # A perfect prediction is floored, not infinitely confident.
-    nll, std = WorldModel._gaussian_nll(model, target, target, 1.0, (-2, -1))
-    assert std.item() == pytest.approx(config.rssm.min_likelihood_std)
-    assert torch.isfinite(nll).all()
-
-
-def test_calibrated_likelihood_weighs_a_small_patch_by_the_rest_of_the_modality() -> None:
-    """With the rest of the skin predicted exactly, a missed patch's gradient is far larger than
-    under the fixed unit variance: the calibrated std is the patch's share of the error."""
-    base = debug()
-    grads = {}
-    for kind in ("fixed", "calibrated"):
-        config = apply_overrides(base, [f"rssm.likelihood_std={kind}"])
-        model = debug_agent(config).world_model
-        target = torch.zeros(1, 1, 80, 30)
-        target[..., 10:17, 10:17] = 1.0  # a 7 x 7 patch the prediction misses
-        mean = torch.zeros_like(target, requires_grad=True)
-        nll, _ = type(model)._gaussian_nll(model, mean, target, 1.0, (-2, -1))
-        (grad,) = torch.autograd.grad(nll.sum(), mean)
-        grads[kind] = grad[..., 12, 12].abs().item()
-    assert grads["fixed"] == pytest.approx(1.0)
-    assert grads["calibrated"] == pytest.approx(2400 / 49, rel=1e-4)
-
-
-def test_calibrated_likelihood_refuses_a_floor_of_zero() -> None:
-    with pytest.raises(ValueError, match="min_likelihood_std"):
-        apply_overrides(debug(), ["rssm.likelihood_std=calibrated", "rssm.min_likelihood_std=0"])
 
 
 @pytest.mark.parametrize("balance", [0.5, 0.8])

@@ -90,7 +90,6 @@ def validate(config: Config) -> None:
         (0 < ac.discount <= 1 and 0 <= ac.lambda_ <= 1, "discount in (0, 1], lambda_ in [0, 1]"),
         (0 <= config.self_prior.sticker_fraction <= 1, "self_prior.sticker_fraction in [0, 1]"),
         (0 <= config.rssm.kl_balance <= 1, "rssm.kl_balance must lie in [0, 1]"),
-        (config.rssm.min_likelihood_std > 0, "rssm.min_likelihood_std must be > 0"),
     ]
     for ok, message in checks:
         if not ok:

@@ -27,10 +27,8 @@ __all__ = [
     "EFEConfig",
     "EncoderConfig",
     "FreeNatsOver",
-    "LikelihoodStd",
     "Modalities",
     "RSSMConfig",
-    "ReplayMix",
     "SelfPriorConfig",
     "SelfPriorEpisodes",
     "TrainingConfig",
@@ -39,16 +37,12 @@ __all__ = [
 
 FreeNatsOver = Literal["step", "batch"]
 """Where the free nats clamp the KL (``RSSMConfig.free_nats_over``)."""
-LikelihoodStd = Literal["fixed", "calibrated"]
-"""How the likelihood's standard deviations are set (``RSSMConfig.likelihood_std``)."""
 SelfPriorEpisodes = Literal["all", "random"]
 """Which replay episodes the self-prior learns from (``SelfPriorConfig.episodes``)."""
 Modalities = Literal["touch+proprioception", "touch", "proprioception"]
 """What a self-prior can see (``SelfPriorConfig.modalities``)."""
 ActorInputs = Literal["stochastic", "full"]
 """What the actor and the utility see (``ActorCriticConfig.inputs``)."""
-ReplayMix = Literal["uniform", "quarters"]
-"""How the world model's batches pick their episodes (``TrainingConfig.replay_mix``)."""
 ActorGradient = Literal["dynamics", "reinforce"]
 """How the actor learns (``ActorCriticConfig.gradient``)."""
 
@@ -149,18 +143,6 @@ class RSSMConfig:
     """Standard deviation of the Gaussian likelihood of proprioception in Eq. 20, in normalised
     units ([-1, 1] over each joint's range). The paper does not give it; 1.0 is the unit
     variance of Dreamer's decoders."""
-    likelihood_std: LikelihoodStd = "fixed"
-    """How each modality's likelihood standard deviation is set: ``fixed``, ``tactile_std`` and
-    ``proprioception_std``; ``calibrated``, the sigma-VAE's optimal value (Rybkin et al., 2021),
-    the root of the batch's mean squared reconstruction error of that modality (gradient
-    stopped, at least ``min_likelihood_std``), recomputed every update. A calibrated modality's
-    residuals weigh in inverse proportion to how well the whole modality is already predicted,
-    so a small unpredicted patch (the sticker on an otherwise reconstructed skin) is not
-    outweighed by the KL. The paper does not say; it follows Dreamer's unit variance."""
-    min_likelihood_std: float = 0.01
-    """The floor of a calibrated standard deviation (in the modality's units: taxel intensity
-    in [0, 1], normalised joint position), so that a perfectly predicted batch does not make the
-    weight infinite. Unused with ``likelihood_std = "fixed"``."""
     lr: float = 1e-3
     """AdamW learning rate alpha_phi (Table 3, "Learning rate" and "Network optimizer")."""
 
@@ -296,10 +278,6 @@ class TrainingConfig:
     """Gaussian noise added to the policy's actions (Table 3, "Exploration noise")."""
     replay_episodes: int = 450
     """Episodes the replay keeps, the oldest dropped first (Table 3, "Replay buffer size")."""
-    replay_mix: ReplayMix = "uniform"
-    """How each update's batch picks its episodes (``Replay.sample``): ``uniform`` over the
-    replay (the paper says no more), or ``quarters``, an equal share from each of {babbling,
-    policy} x {sticker, no sticker} episodes, as the authors' later code samples its replay."""
     pretrain_updates: int = 0
     """World-model and self-prior updates on the initial episodes before any actor update."""
     updates_per_episode: int = 100
@@ -372,6 +350,9 @@ REMOVED: dict[tuple[str, str], Any] = {
     ("training", "babbling"): "uniform",
     ("training", "babbling_rests"): (),
     ("self_prior", "representation"): "likelihood",
+    ("rssm", "likelihood_std"): "fixed",
+    ("rssm", "min_likelihood_std"): 0.01,
+    ("training", "replay_mix"): "uniform",
 }
 """Fields measured, not adopted and removed (``docs/experiments.md#options-removed``), each with
 the value the code has used ever since."""

@@ -96,7 +96,7 @@ def train_actor_offline(
 
     records = [evaluate(0)]
     for done in tqdm(range(1, updates + 1), desc="actor offline", disable=not progress):
-        batch = replay.sample(t.batch, t.length, rng, t.replay_mix)
+        batch = replay.sample(t.batch, t.length, rng)
         with torch.no_grad():
             wm = agent.world_model
             embedded = wm.encoder(

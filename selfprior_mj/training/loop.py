@@ -465,7 +465,7 @@ def train(
                         disable=not progress,
                         leave=False,
                     ):
-                        batch = replay.sample(t.batch, t.length, rng, t.replay_mix)
+                        batch = replay.sample(t.batch, t.length, rng)
                         for key, value in agent.update(batch, rng, behaviour=False).items():
                             totals.setdefault(key, []).append(value)
                         done["updates"] += 1
@@ -480,7 +480,7 @@ def train(
                 totals: dict[str, list[float]] = {}
                 with clock("training"):
                     for _ in range(t.updates_per_episode * len(envs)):
-                        batch = replay.sample(t.batch, t.length, rng, t.replay_mix)
+                        batch = replay.sample(t.batch, t.length, rng)
                         for key, value in agent.update(batch, rng).items():
                             totals.setdefault(key, []).append(value)
                         done["updates"] += 1

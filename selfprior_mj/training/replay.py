@@ -112,39 +112,15 @@ class Replay:
     def steps(self) -> int:
         return sum(len(e) for e in self.episodes)
 
-    def sample(
-        self, batch: int, length: int, rng: np.random.Generator, mix: str = "uniform"
-    ) -> dict[str, np.ndarray]:
-        """``batch`` sequences of ``length`` steps, each from one episode, then uniform over
-        start steps, with each sequence's episode kind: ``sticker`` and ``random`` (collected by
-        babbling rather than by the policy), and ``cost_target`` ``(B, L)`` when every
-        sequence's episode has one.
-
-        ``mix`` picks the episodes: ``uniform`` over the replay's episodes, or ``quarters``, an
-        equal share of the batch from each kind of episode, {babbling, policy} x {sticker, no
-        sticker}, as the authors' later code samples its replay (a kind the replay lacks gives
-        its share to the others), so that every batch carries each kind whatever the replay's
-        mixture."""
+    def sample(self, batch: int, length: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
+        """``batch`` sequences of ``length`` steps, each from an episode drawn uniformly from the
+        replay (the paper says no more), then uniform over start steps, with each sequence's
+        episode kind: ``sticker`` and ``random`` (collected by babbling rather than by the
+        policy), and ``cost_target`` ``(B, L)`` when every sequence's episode has one."""
         usable = [e for e in self.episodes if len(e) >= length]
         if not usable:
             raise ValueError(f"no episode in replay has {length} steps")
-        if mix == "uniform":
-            picked = [usable[i] for i in rng.integers(len(usable), size=batch)]
-        elif mix == "quarters":
-            kinds: dict[tuple[str, bool], list[Episode]] = {}
-            for episode in usable:
-                kinds.setdefault((episode.policy, episode.sticker), []).append(episode)
-            groups = [kinds[k] for k in sorted(kinds)]
-            # The batch's rows split as evenly as they go; which kinds get the remainder is drawn.
-            counts = np.full(len(groups), batch // len(groups))
-            counts[rng.permutation(len(groups))[: batch % len(groups)]] += 1
-            picked = [
-                group[i]
-                for group, n in zip(groups, counts, strict=True)
-                for i in rng.integers(len(group), size=n)
-            ]
-        else:
-            raise ValueError(f"unknown replay mix {mix!r}: uniform or quarters")
+        picked = [usable[i] for i in rng.integers(len(usable), size=batch)]
         tactile, proprio, action, first, sticker, random, target = [], [], [], [], [], [], []
         for episode in picked:
             start = int(rng.integers(len(episode) - length + 1))

@@ -8,9 +8,7 @@ r"""The RSSM of §3.2 (Eq. 13) and Appendix A.2.2, trained by Eq. 20
 - Likelihood :math:`p_\phi(o_t | h_t, s_t)`: a linear layer maps :math:`[h_t, s_t]` to the
   embedded observation :math:`\hat o_t`, which the decoders turn into tactile and proprioceptive
   means: Gaussians of standard deviation ``tactile_std`` for each taxel and ``proprioception_std``
-  for the normalised joint positions, or, with ``likelihood_std = "calibrated"``, of each
-  modality's batch root mean squared error (the sigma-VAE's calibrated decoder; see
-  :class:`~selfprior_mj.config.RSSMConfig`).
+  for the normalised joint positions.
 
 Pairing: the action fed with observation :math:`o_t` is :math:`a_{t-1}`, the action that led to
 it (replay stores it that way; zero at an episode's first step, where the state also restarts).
@@ -23,7 +21,6 @@ prior and posterior (``RSSMConfig.kl_balance``; plain by default).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import torch
@@ -182,6 +179,12 @@ def _balanced(posterior: LatentState, prior: LatentState, kl: Tensor, balance: f
     return 2 * balance * to_prior + 2 * (1 - balance) * to_posterior - kl.detach()
 
 
+def _gaussian_nll(mean: Tensor, target: Tensor, std: float, dims: tuple[int, ...]) -> Tensor:
+    """One modality's Gaussian negative log-likelihood per frame under a fixed ``std``: Eq. 20's
+    reconstruction term without its constants (0.5 log 2 pi and log std per dimension)."""
+    return 0.5 * ((mean - target) / std).square().sum(dims)
+
+
 def free_nats(kl: Tensor, nats: float, over: str) -> Tensor:
     """The KL term of Eq. 20 under free nats, averaged: ``over="step"`` clamps each step's KL
     at ``nats`` before the mean (a step under it has no gradient), ``over="batch"`` clamps the
@@ -243,10 +246,8 @@ class WorldModel(nn.Module):
         embeddings = self.encoder(batch["tactile"], batch["proprioception"])
         posterior, prior = self.rssm.observe(embeddings, batch["prev_action"], batch["is_first"])
         tactile, proprioception = self.decode(posterior)
-        tactile_nll, tau = self._gaussian_nll(
-            tactile, batch["tactile"], self.config.tactile_std, (-2, -1)
-        )
-        proprio_nll, sigma = self._gaussian_nll(
+        tactile_nll = _gaussian_nll(tactile, batch["tactile"], self.config.tactile_std, (-2, -1))
+        proprio_nll = _gaussian_nll(
             proprioception, batch["proprioception"], self.config.proprioception_std, (-1,)
         )
         kl = kl_divergence(posterior.distribution, prior.distribution).sum(-1)
@@ -260,25 +261,5 @@ class WorldModel(nn.Module):
             "tactile_nll": tactile_nll.mean(),
             "proprioception_nll": proprio_nll.mean(),
             "kl": kl.mean(),
-            "tactile_std": torch.as_tensor(tau),
-            "proprioception_std": torch.as_tensor(sigma),
         }
         return loss, terms, posterior
-
-    def _gaussian_nll(
-        self, mean: Tensor, target: Tensor, std: float, dims: tuple[int, ...]
-    ) -> tuple[Tensor, Tensor | float]:
-        """One modality's Gaussian negative log-likelihood per frame (Eq. 20's reconstruction
-        term, without its constant 0.5 log 2 pi per dimension) and the standard deviation used.
-
-        With ``likelihood_std = "fixed"`` the std is ``std`` and the constant log-std term is
-        left out too; with ``"calibrated"`` the std is the batch's root mean squared error
-        (gradient stopped, floored at ``min_likelihood_std``) and its log-std term is kept, so
-        that the value stays the modality's NLL as its std changes."""
-        if self.config.likelihood_std == "fixed":
-            return 0.5 * ((mean - target) / std).square().sum(dims), std
-        squared = (mean - target).square()
-        calibrated = squared.detach().mean().sqrt().clamp_min(self.config.min_likelihood_std)
-        size = math.prod(squared.shape[d] for d in dims)  # dimensions per frame
-        nll = 0.5 * squared.sum(dims) / calibrated.square() + size * calibrated.log()
-        return nll, calibrated
