@@ -111,6 +111,21 @@ class ControlledJoints:
         object.__setattr__(self, "_high", np.ascontiguousarray(self.ranges[:, 1]))
 
 
+class _Pressed(NamedTuple):
+    """A patch a hand can press, as the placement (:meth:`InfantPhysics._row`) and the
+    nearest-patch rule (:meth:`InfantPhysics._nearest`) read it: its index, its site's offset in
+    the span of patch sites, its grid corner (m, in the site's frame), its size (m) and its touch
+    range (m)."""
+
+    patch: int
+    site: int
+    corner_u: float
+    corner_v: float
+    size_u: float
+    size_v: float
+    touch_range: float
+
+
 class _Placement(NamedTuple):
     """The hands on the skin at one pose (:meth:`InfantPhysics._place`)."""
 
@@ -204,11 +219,9 @@ class InfantPhysics(dm_mujoco.Physics):
         self._hand_order = {hand: h for h, hand in enumerate(self.hands)}
         self._span_xpos = raw.site_xpos[first:last]
         self._span_xmat = raw.site_xmat[first:last]  # (sites, 9), row-major
-        # per hand, of each patch it can press: its index, site, corner (for _row), size and
-        # touch range (for _nearest)
         self._pressed = [
             [
-                (
+                _Pressed(
                     i,
                     self.patches[i].site_id - first,
                     *self._patch_corner[i][:2].tolist(),
@@ -343,17 +356,16 @@ class InfantPhysics(dm_mujoco.Physics):
         return row
 
     @staticmethod
-    def _nearest(row: dict, rule: list[tuple]) -> int:
+    def _nearest(row: dict, rule: list[_Pressed]) -> int:
         """Of the patches a hand presses, the one nearest it in-plane (the lowest of equals),
         leaving out those the hand is more than the touch range below (a hand that far under a
         raised arm is under the arm, not in its skin) unless all are.
 
-        ``row``: the hand's ``(u, v, w)`` by patch index; ``rule``: ``(patch, site, corner_u,
-        corner_v, size_u, size_v, touch_range)`` of each patch it presses.
+        ``row``: the hand's ``(u, v, w)`` by patch index; ``rule``: the patches it presses.
         """
         if len(rule) == 1:
-            return rule[0][0]
-        above = [entry for entry in rule if row[entry[0]][2] >= -entry[6]]
+            return rule[0].patch
+        above = [entry for entry in rule if row[entry.patch][2] >= -entry.touch_range]
         best, best_key = -1, None
         for i, _, _, _, size_u, size_v, _ in above or rule:
             u, v, w = row[i]
