@@ -97,26 +97,6 @@ def test_the_actor_learns_to_approach_a_target_in_a_known_world(gradient, update
     assert cosine[far].median() > 0.9, float(cosine[far].median())
 
 
-def test_the_slow_regulariser_adds_the_utilitys_distance_to_its_slow_copy() -> None:
-    """``actor_critic.slow_regulariser = w``: the utility's loss gains w * (g - g_slow)^2 / 2.
-    With the slow copy shifted by 3 everywhere, that is w * 4.5 on any batch, the same
-    imagination otherwise."""
-    losses = {}
-    for weight in (0.0, 2.0):
-        config = apply_overrides(
-            debug(), ["efe.self_prior=0", f"actor_critic.slow_regulariser={weight}"]
-        )
-        agent = debug_agent(config, learned_cost=_Distance())
-        agent.world_model.rssm.prior = _KnownWorld.prior
-        with torch.no_grad():
-            agent.utility_target.net[-1].bias += 3.0
-        starts = _KnownWorld.starts(config, 64, torch.Generator().manual_seed(0))
-        torch.manual_seed(1)
-        metrics = agent._learn_behaviour_once(starts, np.random.default_rng(0))
-        losses[weight] = metrics["loss/utility"]
-    assert losses[2.0] - losses[0.0] == pytest.approx(2.0 * 4.5, rel=1e-4)
-
-
 # -- repeated behaviour updates ----------------------------------------------------------------
 
 

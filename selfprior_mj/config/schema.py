@@ -243,11 +243,6 @@ class ActorCriticConfig:
     target_update: float = 0.02
     """Rate of the slow utility network used for bootstrapping the lambda-returns (Eq. 21). The
     paper does not give it."""
-    slow_regulariser: float = 0.0
-    """Weight of a second regression target of the utility, the slow utility's own value of
-    each imagined state (DreamerV3's slow-critic regulariser, also in the authors' later
-    code): the utility is pulled towards its recent average as well as towards the
-    lambda-returns, so it moves less from one batch to the next. 0 (the paper): none."""
 
     def __post_init__(self) -> None:
         _check_choices(self)
@@ -358,6 +353,7 @@ REMOVED: dict[tuple[str, str], Any] = {
     ("rssm", "likelihood_std"): "fixed",
     ("rssm", "min_likelihood_std"): 0.01,
     ("training", "replay_mix"): "uniform",
+    ("actor_critic", "slow_regulariser"): 0.0,
 }
 """Fields measured, not adopted and removed (``docs/experiments.md#options-removed``), each with
 the value the code has used ever since."""

@@ -421,17 +421,11 @@ class SelfPriorAgent(nn.Module):
         with _frozen(frozen), torch.set_grad_enabled(dynamics):
             imagined, costs, terms, returns = self._fast["imagine_returns"](start)
         self._update_return_scale(returns)
-        # Utility: (g(s_t) - G^lambda_t)^2 / 2 over the imagined states, targets stopped, and
-        # slow_regulariser * (g(s_t) - g_slow(s_t))^2 / 2.
+        # Utility: (g(s_t) - G^lambda_t)^2 / 2 over the imagined states, targets stopped.
         features = self.features(imagined.states).detach()
         baseline = self.utility(features[:-1])
         target = returns.detach()
         utility_loss = 0.5 * (baseline - target).square().mean()
-        if ac.slow_regulariser:
-            with torch.no_grad():
-                slow = self.utility_target(features[:-1])
-            regulariser = 0.5 * (baseline - slow).square().mean()
-            utility_loss = utility_loss + ac.slow_regulariser * regulariser
         metrics = {
             "grad_norm/utility": self._optimise(
                 "utility", utility_loss, list(self.utility.parameters())
