@@ -109,61 +109,6 @@ def test_likelihood_standard_deviations_scale_each_modality_nll() -> None:
         assert nll[0.5][name].item() == pytest.approx(4 * nll[1.0][name].item(), rel=1e-4)
 
 
-def _overshooting_batch(steps: int = 6) -> dict:
-    return {
-        "tactile": torch.rand(3, steps, 80, 30),
-        "proprioception": torch.rand(3, steps, 3) * 2 - 1,
-        "prev_action": torch.rand(3, steps, 3) * 2 - 1,
-        "is_first": torch.zeros(3, steps, dtype=torch.bool),
-    }
-
-
-def _filtered(world_model, batch):
-    embeddings = world_model.encoder(batch["tactile"], batch["proprioception"])
-    return world_model.rssm.observe(embeddings, batch["prev_action"], batch["is_first"])[0]
-
-
-def test_overshooting_scores_the_open_loop_prior_under_the_recorded_actions() -> None:
-    """D = 2 by hand: from a filtered state at t0 the prior takes a_{t0} (stored with o_{t0+1}),
-    then a_{t0+1}, and each imagined state is scored on the observation the episode reached."""
-    config = apply_overrides(debug(), ["rssm.overshooting=2", "rssm.overshooting_starts=5"])
-    wm = debug_agent(config).world_model
-    batch = _overshooting_batch()
-    posterior = _filtered(wm, batch)
-    torch.manual_seed(7)
-    value = wm.overshooting_nll(batch, posterior)
-    torch.manual_seed(7)  # the same starts and prior samples, drawn in the same order
-    rows, t0 = torch.randint(0, 3, (5,)), torch.randint(0, 6 - 2, (5,))
-    state, expected = posterior.index((rows, t0)), []
-    for d in (1, 2):
-        state = wm.rssm.prior(state, batch["prev_action"][rows, t0 + d])
-        tactile, proprio = wm.nll(
-            state, batch["tactile"][rows, t0 + d], batch["proprioception"][rows, t0 + d]
-        )
-        expected.append(tactile + proprio)
-    torch.testing.assert_close(value, torch.stack(expected).mean())
-    _, terms, _ = wm.loss(batch)
-    assert set(terms) == {"tactile_nll", "proprioception_nll", "kl", "overshooting_nll"}
-    _, terms, _ = debug_agent().world_model.loss(batch)  # off by default: Eq. 20 alone
-    assert "overshooting_nll" not in terms
-
-
-def test_overshooting_stops_at_an_episode_start_and_teaches_the_prior() -> None:
-    wm = debug_agent(apply_overrides(debug(), ["rssm.overshooting=3"])).world_model
-    batch = _overshooting_batch()
-    batch["is_first"][:, 1:] = True  # one-step episodes: no imagined step has its observation
-    assert wm.overshooting_nll(batch, _filtered(wm, batch)).item() == 0.0
-    batch = _overshooting_batch()
-    posterior = _filtered(wm, batch)
-    wm.overshooting_nll(batch, posterior).backward()
-    # Eq. 20 reaches the prior network only through the KL; overshooting gives it a likelihood.
-    assert any(torch.count_nonzero(p.grad) > 0 for p in wm.rssm.prior_net.parameters())
-    with pytest.raises(ValueError, match="training.length"):  # a batch shorter than D
-        wm.overshooting_nll(_overshooting_batch(steps=3), posterior)
-    with pytest.raises(ValueError, match="rssm.overshooting"):  # D must fit in L
-        apply_overrides(debug(), ["training.length=8", "rssm.overshooting=8"])
-
-
 @pytest.mark.parametrize("balance", [0.5, 0.8])
 def test_kl_balance_keeps_the_value_and_shares_the_gradient(balance) -> None:
     from torch.distributions import kl_divergence

@@ -90,10 +90,6 @@ def validate(config: Config) -> None:
         (0 < ac.discount <= 1 and 0 <= ac.lambda_ <= 1, "discount in (0, 1], lambda_ in [0, 1]"),
         (0 <= config.self_prior.sticker_fraction <= 1, "self_prior.sticker_fraction in [0, 1]"),
         (0 <= config.rssm.kl_balance <= 1, "rssm.kl_balance must lie in [0, 1]"),
-        (
-            0 <= config.rssm.overshooting < t.length and config.rssm.overshooting_starts >= 1,
-            "rssm.overshooting must lie in [0, training.length) and overshooting_starts be >= 1",
-        ),
     ]
     for ok, message in checks:
         if not ok:

@@ -143,17 +143,6 @@ class RSSMConfig:
     """Standard deviation of the Gaussian likelihood of proprioception in Eq. 20, in normalised
     units ([-1, 1] over each joint's range). The paper does not give it; 1.0 is the unit
     variance of Dreamer's decoders."""
-    overshooting: int = 0
-    """D, the distance of observation overshooting (PlaNet's multi-step prediction; not in the
-    paper, 0 turns it off): from filtered states the prior is rolled D steps open loop under
-    the recorded actions, and each imagined state is scored by Eq. 20's likelihood on the
-    observation the episode reached. Eq. 20 teaches the prior one step ahead, the posterior
-    re-supplying what the skin shows at every step; imagination (Eq. 21) has no posterior,
-    so what the deterministic state does not carry, a sticker among them, fades as the imagined
-    hand moves, and moving anywhere looks like a way to be rid of it. Needs
-    ``training.length > D``."""
-    overshooting_starts: int = 32
-    """Filtered states of each batch the overshooting rollouts start from (drawn at random)."""
     lr: float = 1e-3
     """AdamW learning rate alpha_phi (Table 3, "Learning rate" and "Network optimizer")."""
 
@@ -365,6 +354,8 @@ REMOVED: dict[tuple[str, str], Any] = {
     ("rssm", "min_likelihood_std"): 0.01,
     ("training", "replay_mix"): "uniform",
     ("actor_critic", "slow_regulariser"): 0.0,
+    ("rssm", "overshooting"): 0,
+    ("rssm", "overshooting_starts"): 32,
 }
 """Fields measured, not adopted and removed (``docs/experiments.md#options-removed``), each with
 the value the code has used ever since."""

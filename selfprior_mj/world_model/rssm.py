@@ -75,7 +75,7 @@ class LatentState:
             )
         )
 
-    def index(self, idx: Tensor | tuple[Tensor, ...]) -> LatentState:
+    def index(self, idx: Tensor) -> LatentState:
         return LatentState(self.h[idx], self.s[idx], self.mean[idx], self.std[idx])
 
 
@@ -241,57 +241,15 @@ class WorldModel(nn.Module):
             return self.encoder.proprioception(proprioception)
         raise ValueError(f"unknown self-prior modalities {modalities!r}")
 
-    def nll(
-        self, state: LatentState, tactile: Tensor, proprioception: Tensor
-    ) -> tuple[Tensor, Tensor]:
-        """Eq. 20's reconstruction term per state, :math:`-\\log p(o | h, s)` without its
-        constants: the tactile and the proprioceptive part."""
-        tactile_mean, proprioception_mean = self.decode(state)
-        return (
-            _gaussian_nll(tactile_mean, tactile, self.config.tactile_std, (-2, -1)),
-            _gaussian_nll(
-                proprioception_mean, proprioception, self.config.proprioception_std, (-1,)
-            ),
-        )
-
-    def overshooting_nll(self, batch: dict[str, Tensor], posterior: LatentState) -> Tensor:
-        """Observation overshooting (``RSSMConfig.overshooting``, D): from
-        ``overshooting_starts`` filtered states :math:`s_{t_0}` drawn from the batch, the prior
-        (Eq. 13) rolled D steps under the recorded actions :math:`a_{t_0} .. a_{t_0+D-1}`, each
-        imagined state scored by the likelihood of the observation the episode reached,
-        :math:`-\\log p(o_{t_0+d} | \\hat h_{t_0+d}, \\hat s_{t_0+d})`; the mean over the
-        starts and the D steps, steps from the next episode's start on left out. The start keeps
-        its gradient, so the filter learns to put in :math:`h` what the prior needs later."""
-        depth = self.config.overshooting
-        batch_size, steps = batch["is_first"].shape
-        if depth >= steps:
-            raise ValueError(
-                f"rssm.overshooting = {depth} needs sequences longer than it (training.length "
-                f"= {steps})"
-            )
-        device = batch["is_first"].device
-        n = self.config.overshooting_starts
-        rows = torch.randint(0, batch_size, (n,), device=device)
-        t0 = torch.randint(0, steps - depth, (n,), device=device)
-        state, imagined = posterior.index((rows, t0)), []
-        for d in range(1, depth + 1):
-            state = self.rssm.prior(state, batch["prev_action"][rows, t0 + d])
-            imagined.append(state)
-        t = t0 + torch.arange(1, depth + 1, device=device)[:, None]  # (D, n)
-        tactile_nll, proprio_nll = self.nll(  # the D imagined states decoded at once
-            LatentState.stack(imagined, dim=0),
-            batch["tactile"][rows, t],
-            batch["proprioception"][rows, t],
-        )
-        valid = (~batch["is_first"][rows, t]).float().cumprod(0)
-        return ((tactile_nll + proprio_nll) * valid).sum() / valid.sum().clamp(min=1.0)
-
     def loss(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, Tensor], LatentState]:
-        """Eq. 20 on a batch (with observation overshooting, where ``RSSMConfig.overshooting``);
-        returns the loss, its named terms and the posterior states."""
+        """Eq. 20 on a batch; returns the loss, its named terms and the posterior states."""
         embeddings = self.encoder(batch["tactile"], batch["proprioception"])
         posterior, prior = self.rssm.observe(embeddings, batch["prev_action"], batch["is_first"])
-        tactile_nll, proprio_nll = self.nll(posterior, batch["tactile"], batch["proprioception"])
+        tactile, proprioception = self.decode(posterior)
+        tactile_nll = _gaussian_nll(tactile, batch["tactile"], self.config.tactile_std, (-2, -1))
+        proprio_nll = _gaussian_nll(
+            proprioception, batch["proprioception"], self.config.proprioception_std, (-1,)
+        )
         kl = kl_divergence(posterior.distribution, prior.distribution).sum(-1)
         kl_loss = self.config.kl_scale * free_nats(
             _balanced(posterior, prior, kl, self.config.kl_balance),
@@ -304,8 +262,4 @@ class WorldModel(nn.Module):
             "proprioception_nll": proprio_nll.mean(),
             "kl": kl.mean(),
         }
-        if self.config.overshooting:
-            overshooting = self.overshooting_nll(batch, posterior)
-            loss = loss + overshooting
-            terms["overshooting_nll"] = overshooting
         return loss, terms, posterior
