@@ -5,6 +5,7 @@ the reaching video with its live EFE trace."""
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import math
 import shutil
@@ -509,6 +510,22 @@ def test_sampled_actions_are_seeded_by_the_evaluation_seed(trained_run) -> None:
     assert all(np.array_equal(a, b) for a, b in zip(again, other, strict=True))
     assert not all(np.allclose(a, b) for a, b in zip(again, hands(mean), strict=True))
     assert first == score(sampled, config)
+
+
+def test_the_table_says_when_the_agent_samples_its_actions(trained_run) -> None:
+    from selfprior_mj.evaluation.report import table
+
+    config = ProtocolConfig(
+        seeds=(0,), attach_step=5, episode_length=20, reach_window=15, baselines=False
+    )
+    for deterministic, agent_row, phantom_row in [
+        (True, "| **all runs** |", "| all runs, phantom |"),
+        (False, "| **all runs**, actions sampled |", "| all runs, phantom, actions sampled |"),
+    ]:
+        config = dataclasses.replace(config, deterministic=deterministic)
+        rows = table(evaluate_runs([trained_run], config, progress=False)).splitlines()
+        assert any(r.startswith(agent_row) for r in rows)
+        assert any(r.startswith(phantom_row) for r in rows)
 
 
 def test_the_evaluate_command_runs_and_fails_cleanly(trained_run, tmp_path, capsys) -> None:

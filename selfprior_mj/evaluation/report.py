@@ -86,7 +86,8 @@ def _touch_time(summary: dict, window: int) -> str:
 def table(result: ProtocolResult) -> str:
     """The per-run table in Markdown: for each run, the agent's reach, removal, reach within
     ``quick_window`` and median time to touch, and its phantom's rates; then the pooled agent
-    (with the interval over runs when there are several), the phantom and the baselines."""
+    (with the interval over runs when there are several), the phantom and the baselines; the
+    pooled rows say "actions sampled" where the agent (and so its phantom) samples q(a|s)."""
     c = result.config
     quick = c.quick_window
     head = (
@@ -121,10 +122,11 @@ def table(result: ProtocolResult) -> str:
                 low, high = spread["ci"]
                 cell += f", {100 * low:.0f}–{100 * high:.0f}% over runs"
             cells.append(cell)
+        sampling = "" if c.deterministic else ", actions sampled"
         name = {
-            "agent": "**all runs**",
+            "agent": f"**all runs**{sampling}",
             "sampled": "all runs, actions sampled",
-            "phantom": "all runs, phantom",
+            "phantom": f"all runs, phantom{sampling}",
         }.get(policy, policy)
         rows.append(f"| {name} | {' | '.join(cells)} | {_touch_time(s, c.reach_window)} | | | |")
     return "\n".join([head, *rows])
