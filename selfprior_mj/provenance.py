@@ -39,33 +39,41 @@ def git_commit(root: str | Path | None = None) -> dict:
 
 
 def machine() -> dict:
-    """The machine's CPU model and core count: what a measured time needs beside it.
+    """The machine's CPU model, core count and widest vector instructions: what a measured time
+    needs beside it, and what a bit-for-bit rerun does (kernels for AVX-512 and for AVX2 round
+    differently, and a virtual machine may name its CPU only by vendor).
 
-    The model is read from ``/proc/cpuinfo`` (Linux), else ``platform.processor()``; the cores
-    are those this process may run on (``os.sched_getaffinity`` where there is one).
+    The model and flags are read from ``/proc/cpuinfo`` (Linux), else ``platform.processor()``
+    and no flags; the cores are those this process may run on (``os.sched_getaffinity`` where
+    there is one).
 
     >>> sorted(machine())
-    ['cores', 'cpu']
+    ['cores', 'cpu', 'simd']
     """
-    cpu = ""
+    cpu, flags = "", set()
     try:
         with open("/proc/cpuinfo") as info:
-            cpu = next(
-                (ln.split(":", 1)[1].strip() for ln in info if ln.startswith("model name")), ""
-            )
+            lines = info.read().splitlines()
+        cpu = next(
+            (ln.split(":", 1)[1].strip() for ln in lines if ln.startswith("model name")), ""
+        )
+        flags = set(
+            next((ln.split(":", 1)[1].split() for ln in lines if ln.startswith("flags")), [])
+        )
     except OSError:
         pass
+    simd = next((name for name in ("avx512f", "avx2", "sse4_2") if name in flags), "unknown")
     try:
         cores = len(os.sched_getaffinity(0))
     except AttributeError:  # not on Linux
         cores = os.cpu_count() or 1
-    return {"cpu": cpu or platform.processor() or "unknown", "cores": cores}
+    return {"cpu": cpu or platform.processor() or "unknown", "cores": cores, "simd": simd}
 
 
 def describe_machine() -> str:
-    """:func:`machine` in words, e.g. ``"2 cores, Intel(R) Xeon(R) ..."``."""
+    """:func:`machine` in words, e.g. ``"2 cores, Intel(R) Xeon(R) ... (avx512f)"``."""
     m = machine()
-    return f"{m['cores']} cores, {m['cpu']}"
+    return f"{m['cores']} cores, {m['cpu']} ({m['simd']})"
 
 
 def run_record(command: list[str] | None = None) -> dict:
