@@ -38,6 +38,22 @@ def git_commit(root: str | Path | None = None) -> dict:
     return {"commit": commit, "dirty": bool(git("status", "--porcelain", "--untracked-files=no"))}
 
 
+def cpu_from_cpuinfo(text: str) -> tuple[str, str]:
+    r"""The first CPU's model name and widest vector instructions (``avx512f``, ``avx2``,
+    ``sse4_2`` or ``unknown``) from the text of ``/proc/cpuinfo``.
+
+    >>> cpu_from_cpuinfo("model name\t: AMD EPYC\nflags\t\t: fpu sse4_2 avx2 avx512f\n")
+    ('AMD EPYC', 'avx512f')
+    """
+    lines = text.splitlines()
+    field = lambda name: next(
+        (ln.split(":", 1)[1] for ln in lines if ln.split(":", 1)[0].strip() == name), ""
+    )
+    flags = set(field("flags").split())
+    simd = next((name for name in ("avx512f", "avx2", "sse4_2") if name in flags), "unknown")
+    return field("model name").strip(), simd
+
+
 def machine() -> dict:
     """The machine's CPU model, core count and widest vector instructions: what a measured time
     needs beside it, and what a bit-for-bit rerun does (kernels for AVX-512 and for AVX2 round
@@ -50,19 +66,11 @@ def machine() -> dict:
     >>> sorted(machine())
     ['cores', 'cpu', 'simd']
     """
-    cpu, flags = "", set()
     try:
         with open("/proc/cpuinfo") as info:
-            lines = info.read().splitlines()
-        cpu = next(
-            (ln.split(":", 1)[1].strip() for ln in lines if ln.startswith("model name")), ""
-        )
-        flags = set(
-            next((ln.split(":", 1)[1].split() for ln in lines if ln.startswith("flags")), [])
-        )
+            cpu, simd = cpu_from_cpuinfo(info.read())
     except OSError:
-        pass
-    simd = next((name for name in ("avx512f", "avx2", "sse4_2") if name in flags), "unknown")
+        cpu, simd = "", "unknown"
     try:
         cores = len(os.sched_getaffinity(0))
     except AttributeError:  # not on Linux
