@@ -28,6 +28,7 @@ LITERAL_FIELDS = [
 def test_every_field_with_a_fixed_set_of_values_is_a_literal() -> None:
     assert {f"{s}.{name}": valid for s, name, valid in LITERAL_FIELDS} == {
         "rssm.free_nats_over": ("step", "batch"),
+        "rssm.latent": ("gaussian", "categorical"),
         "self_prior.episodes": ("all", "random"),
         "self_prior.modalities": ("touch+proprioception", "touch", "proprioception"),
         "actor_critic.inputs": ("stochastic", "full"),
@@ -46,6 +47,16 @@ def test_a_bad_choice_is_refused_when_the_config_is_built(section, name, valid) 
         Config.from_dict({section: {name: "bogus"}})
     for value in valid:
         assert getattr(SECTIONS[section](**{name: value}), name) == value
+
+
+def test_a_categorical_state_needs_two_classes_and_a_uniform_share_below_one() -> None:
+    with pytest.raises(ValueError, match="rssm.classes must be at least 2"):
+        apply_overrides(configs.debug(), ["rssm.latent=categorical", "rssm.classes=1"])
+    with pytest.raises(ValueError, match=r"rssm.unimix must be in \[0, 1\)"):
+        apply_overrides(configs.debug(), ["rssm.unimix=1.0"])
+    config = apply_overrides(configs.debug(), ["rssm.latent=categorical", "rssm.classes=16"])
+    assert config.rssm.state_size == config.rssm.stochastic * 16
+    assert configs.debug().rssm.state_size == configs.debug().rssm.stochastic
 
 
 def test_the_module_tuples_are_the_literals_choices() -> None:

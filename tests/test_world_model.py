@@ -12,10 +12,10 @@ import torch
 from conftest import debug_agent
 
 from selfprior_mj import tasks
-from selfprior_mj.config import apply_overrides, debug, paper
+from selfprior_mj.config import RSSMConfig, apply_overrides, debug, paper
 from selfprior_mj.training import SelfPriorAgent
 from selfprior_mj.world_model import imagine, open_loop
-from selfprior_mj.world_model.rssm import free_nats
+from selfprior_mj.world_model.rssm import RSSM, free_nats
 
 ENV = tasks.load("sticker_reach")
 
@@ -109,30 +109,104 @@ def test_likelihood_standard_deviations_scale_each_modality_nll() -> None:
         assert nll[0.5][name].item() == pytest.approx(4 * nll[1.0][name].item(), rel=1e-4)
 
 
+@pytest.mark.parametrize("latent", ["gaussian", "categorical"])
 @pytest.mark.parametrize("balance", [0.5, 0.8])
-def test_kl_balance_keeps_the_value_and_shares_the_gradient(balance) -> None:
-    from torch.distributions import kl_divergence
+def test_kl_balance_keeps_the_value_and_shares_the_gradient(latent, balance) -> None:
+    from selfprior_mj.world_model.rssm import RSSM, LatentState, _balanced
 
-    from selfprior_mj.world_model.rssm import LatentState, _balanced
-
-    leaves = [torch.randn(4, 3, requires_grad=True) for _ in range(4)]
+    rssm = RSSM(RSSMConfig(stochastic=3, classes=4, latent=latent), embedding=5, n_actions=2)
+    leaves = [torch.randn(4, 6 if latent == "gaussian" else 12, requires_grad=True) for _ in "pq"]
 
     def states():
-        pm, ps, qm, qs = leaves
-        post = LatentState(pm, pm, pm, nn_softplus(ps) + 0.1)
-        prior = LatentState(qm, qm, qm, nn_softplus(qs) + 0.1)
-        return post, prior, kl_divergence(post.distribution, prior.distribution).sum(-1)
+        post, prior = (LatentState(x, x, *rssm._statistics(x)) for x in leaves)
+        return post, prior, rssm.kl(post, prior)
 
-    nn_softplus = torch.nn.functional.softplus
     post, prior, kl = states()
     plain = torch.autograd.grad(kl.sum(), leaves)
     post, prior, kl = states()
-    mixed = _balanced(post, prior, kl, balance)
+    mixed = _balanced(rssm, post, prior, kl, balance)
     torch.testing.assert_close(mixed, kl)
     grads = torch.autograd.grad(mixed.sum(), leaves)
-    for g, p, side in zip(grads, plain, ["post", "post", "prior", "prior"], strict=True):
-        share = 2 * balance if side == "prior" else 2 * (1 - balance)
+    for g, p, share in zip(grads, plain, [2 * (1 - balance), 2 * balance], strict=True):
         torch.testing.assert_close(g, share * p)
+
+
+# -- a categorical state (DreamerV3's) ---------------------------------------------------------
+
+
+def _categorical_rssm(unimix: float = 0.01) -> RSSM:
+    config = RSSMConfig(latent="categorical", stochastic=4, classes=5, unimix=unimix)
+    return RSSM(config, embedding=8, n_actions=2)
+
+
+def test_a_categorical_state_is_one_hot_groups_mixed_with_the_uniform() -> None:
+    torch.manual_seed(0)
+    rssm = _categorical_rssm(unimix=0.1)
+    probs, std = rssm._statistics(10 * torch.randn(3, 20))
+    groups = probs.view(3, 4, 5)
+    torch.testing.assert_close(groups.sum(-1), torch.ones(3, 4))
+    assert groups.min() >= 0.1 / 5 - 1e-7  # no class below its uniform share
+    torch.testing.assert_close(std, (probs * (1 - probs)).sqrt())
+    sample = rssm._sample(probs, std).view(3, 4, 5)
+    torch.testing.assert_close(sample.detach(), sample.detach().round())  # one-hot, to rounding
+    torch.testing.assert_close(sample.detach().sum(-1), torch.ones(3, 4))
+    assert rssm.initial(2).s.shape == (2, 20)
+
+
+def test_categorical_samples_follow_their_probabilities_with_straight_through_gradients() -> None:
+    torch.manual_seed(0)
+    rssm = _categorical_rssm()
+    logits = torch.randn(1, 20, requires_grad=True)
+    probs, std = rssm._statistics(logits)
+    many = rssm._sample(probs.expand(20_000, -1), std.expand(20_000, -1))
+    torch.testing.assert_close(many.detach().mean(0), probs[0].detach(), atol=0.015, rtol=0)
+    weights = torch.randn(20)
+    sample = rssm._sample(probs, std)
+    (grad_sample,) = torch.autograd.grad((sample * weights).sum(), logits, retain_graph=True)
+    (grad_probs,) = torch.autograd.grad((probs * weights).sum(), logits)
+    torch.testing.assert_close(grad_sample, grad_probs)
+
+
+def test_the_categorical_kl_is_the_sum_over_groups_of_each_groups_kl() -> None:
+    from torch.distributions import Categorical, Independent, kl_divergence
+
+    from selfprior_mj.world_model.rssm import LatentState
+
+    torch.manual_seed(0)
+    rssm = _categorical_rssm()
+    p, q = (rssm._statistics(torch.randn(6, 20)) for _ in "pq")
+    state = lambda stats: LatentState(torch.zeros(6, 1), stats[0], *stats)
+    expected = kl_divergence(
+        Independent(Categorical(probs=p[0].view(6, 4, 5)), 1),
+        Independent(Categorical(probs=q[0].view(6, 4, 5)), 1),
+    )
+    torch.testing.assert_close(rssm.kl(state(p), state(q)), expected)
+    assert (rssm.kl(state(p), state(p)).abs() < 1e-6).all()
+
+
+def test_a_categorical_agent_filters_imagines_and_trains_its_world_model() -> None:
+    torch.manual_seed(0)
+    config = apply_overrides(
+        debug(),
+        ["rssm.latent=categorical", "rssm.stochastic=4", "rssm.classes=5", "rssm.free_nats=0"],
+    )
+    agent = debug_agent(config)
+    B, L = 2, 5
+    batch = {
+        "tactile": torch.rand(B, L, 80, 30),
+        "proprioception": torch.rand(B, L, 3),
+        "prev_action": torch.rand(B, L, 3),
+        "is_first": torch.zeros(B, L, dtype=torch.bool),
+    }
+    loss, _, posterior = agent.world_model.loss(batch)
+    assert posterior.s.shape == (B, L, 20) and torch.isfinite(loss)
+    loss.backward()
+    assert agent.world_model.rssm.prior_net[-1].weight.grad.abs().sum() > 0
+    start = posterior.detach().flatten()
+    policy = lambda state, tau: (torch.zeros(state.h.shape[0], 3), None)
+    future = imagine(agent.world_model.rssm.prior, start, policy, horizon=3).future
+    assert future.s.shape[-1] == 20
+    assert torch.isfinite(agent.efe(future.flatten())[0]).all()
 
 
 # -- one filter step, one imagination ----------------------------------------------------------

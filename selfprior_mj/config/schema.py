@@ -41,6 +41,8 @@ SelfPriorEpisodes = Literal["all", "random"]
 """Which replay episodes the self-prior learns from (``SelfPriorConfig.episodes``)."""
 Modalities = Literal["touch+proprioception", "touch", "proprioception"]
 """What a self-prior can see (``SelfPriorConfig.modalities``)."""
+Latent = Literal["gaussian", "categorical"]
+"""The stochastic state's distribution (``RSSMConfig.latent``)."""
 ActorInputs = Literal["stochastic", "full"]
 """What the actor and the utility see (``ActorCriticConfig.inputs``)."""
 ActorGradient = Literal["dynamics", "reinforce"]
@@ -114,7 +116,20 @@ class RSSMConfig:
     deterministic: int = 200
     """GRU state size, dim(h_t) (Table 3, "Deterministic state size")."""
     stochastic: int = 30
-    """Gaussian stochastic state size, dim(s_t) (Table 3, "Stochastic state size")."""
+    """Stochastic state size (Table 3, "Stochastic state size"): dim(s_t) of the Gaussian, or
+    the number of one-hot groups of a categorical state (``latent``)."""
+    latent: Latent = "gaussian"
+    """The distribution of :math:`s_t`: ``"gaussian"``, a diagonal Gaussian (the paper's, Dreamer
+    v1's); ``"categorical"``, ``stochastic`` independent one-hot groups of ``classes`` classes
+    each, sampled with straight-through gradients and mixed with ``unimix`` of the uniform
+    distribution (DreamerV3's state). A categorical prior can put its mass on two distinct
+    futures (a hidden sticker still there, or gone) where a Gaussian's mean falls between them."""
+    classes: int = 16
+    """Classes of each one-hot group of a categorical state (``latent``); unused by a Gaussian."""
+    unimix: float = 0.01
+    """Share of the uniform distribution mixed into each categorical group's probabilities, so
+    that no class's probability reaches 0 and the KL stays finite (DreamerV3's 1%); unused by a
+    Gaussian."""
     hidden: int = 200
     """Units of the hidden layers (Table 3, "Hidden layer size")."""
     min_std: float = 0.1
@@ -148,6 +163,17 @@ class RSSMConfig:
 
     def __post_init__(self) -> None:
         _check_choices(self)
+        if self.latent == "categorical" and self.classes < 2:
+            raise ValueError(
+                f"rssm.classes must be at least 2 for a categorical state, not {self.classes}"
+            )
+        if not 0.0 <= self.unimix < 1.0:
+            raise ValueError(f"rssm.unimix must be in [0, 1), not {self.unimix}")
+
+    @property
+    def state_size(self) -> int:
+        """dim(s_t): ``stochastic``, or ``stochastic * classes`` for a categorical state."""
+        return self.stochastic * (self.classes if self.latent == "categorical" else 1)
 
 
 @dataclass(frozen=True)

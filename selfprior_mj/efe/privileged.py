@@ -45,7 +45,7 @@ class PrivilegedDistance(nn.Sequential):
     every checkpoint of this cost.
 
     Arguments:
-        latent_size: Size of ``[h, s]`` (``rssm.deterministic + rssm.stochastic``).
+        latent_size: Size of ``[h, s]`` (``rssm.deterministic + rssm.state_size``).
     """
 
     name = "privileged"

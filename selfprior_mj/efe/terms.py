@@ -27,7 +27,6 @@ from collections.abc import Iterator, Mapping
 from typing import Any, Protocol
 
 from torch import Tensor, nn
-from torch.distributions import Normal, kl_divergence
 
 from selfprior_mj.config import EFEConfig
 from selfprior_mj.self_prior import SelfPrior
@@ -133,9 +132,7 @@ class ExpectedFreeEnergy:
             terms["extrinsic"] = -self.preferred_prior.log_prob(tactile, proprioception)
         if config.information_gain > 0:
             mean, std = rssm.posterior(state.h, embedding)
-            terms["information_gain"] = -kl_divergence(Normal(mean, std), state.distribution).sum(
-                -1
-            )
+            terms["information_gain"] = -rssm.kl(LatentState(state.h, state.s, mean, std), state)
         if self.learned_cost is not None:
             terms[self.learned_cost.name] = self.learned_cost.cost(state)
         return terms

@@ -117,14 +117,14 @@ class SelfPriorAgent(nn.Module):
         )
         self.self_prior = SelfPrior(config.self_prior, config.encoder.embedding)
         ac = config.actor_critic
-        features = config.rssm.stochastic + (
+        features = config.rssm.state_size + (
             config.rssm.deterministic if ac.inputs == "full" else 0
         )
         self.actor = Actor(features, self.n_actions, ac.hidden, ac.layers)
         self.utility = Utility(features, ac.hidden, ac.layers)
         self.utility_target = copy.deepcopy(self.utility).requires_grad_(False)
         if learned_cost is None:  # after the actor-critic, whose initial weights stay the same
-            latent = config.rssm.deterministic + config.rssm.stochastic
+            latent = config.rssm.deterministic + config.rssm.state_size
             learned_cost = learned_cost_for(config.efe, latent)
         self._learned_cost_name = None
         if learned_cost is not None:

@@ -4,7 +4,8 @@ r"""The RSSM of §3.2 (Eq. 13) and Appendix A.2.2, trained by Eq. 20
 - Deterministic state: :math:`h_t = f_\phi(h_{t-1}, s_{t-1}, a_{t-1})`: a linear layer (+ ELU)
   encodes :math:`[s_{t-1}, a_{t-1}]`, a GRU cell takes it with :math:`h_{t-1}`.
 - Stochastic prior :math:`p_\phi(\hat s_t | h_t)` and posterior :math:`q_\phi(s_t | h_t, o_t)`:
-  MLPs (one hidden layer of 200, ELU) to a diagonal Gaussian.
+  MLPs (one hidden layer of 200, ELU) to a diagonal Gaussian (the paper's), or to independent
+  one-hot groups with straight-through samples (DreamerV3's, ``RSSMConfig.latent``).
 - Likelihood :math:`p_\phi(o_t | h_t, s_t)`: a linear layer maps :math:`[h_t, s_t]` to the
   embedded observation :math:`\hat o_t`, which the decoders turn into tactile and proprioceptive
   means: Gaussians of standard deviation ``tactile_std`` for each taxel and ``proprioception_std``
@@ -35,16 +36,14 @@ __all__ = ["RSSM", "LatentState", "WorldModel"]
 
 @dataclass
 class LatentState:
-    """``h`` (deterministic), ``s`` (stochastic sample), and the Gaussian ``mean``/``std`` of s."""
+    """``h`` (deterministic), ``s`` (stochastic sample), and the ``mean``/``std`` of s: a
+    Gaussian's parameters, or for a categorical state the class probabilities (the mean of the
+    one-hot ``s``, which define its distribution) and the one-hot's std, ``sqrt(p (1 - p))``."""
 
     h: Tensor
     s: Tensor
     mean: Tensor
     std: Tensor
-
-    @property
-    def distribution(self) -> Normal:
-        return Normal(self.mean, self.std)
 
     def features(self, inputs: str = "full") -> Tensor:
         """What the actor and utility see: ``s`` or ``[h, s]``."""
@@ -85,37 +84,66 @@ class RSSM(nn.Module):
     def __init__(self, config: RSSMConfig, embedding: int, n_actions: int) -> None:
         super().__init__()
         self.config = config
-        d, z, hidden = config.deterministic, config.stochastic, config.hidden
+        d, z, hidden = config.deterministic, config.state_size, config.hidden
+        params = 2 * z if config.latent == "gaussian" else z
         self.input = nn.Sequential(nn.Linear(z + n_actions, hidden), nn.ELU())
         self.gru = nn.GRUCell(hidden, d)
-        self.prior_net = nn.Sequential(nn.Linear(d, hidden), nn.ELU(), nn.Linear(hidden, 2 * z))
+        self.prior_net = nn.Sequential(nn.Linear(d, hidden), nn.ELU(), nn.Linear(hidden, params))
         self.posterior_net = nn.Sequential(
-            nn.Linear(d + embedding, hidden), nn.ELU(), nn.Linear(hidden, 2 * z)
+            nn.Linear(d + embedding, hidden), nn.ELU(), nn.Linear(hidden, params)
         )
         self.likelihood = nn.Linear(d + z, embedding)
 
     def initial(self, batch: int, device: torch.device | str = "cpu") -> LatentState:
-        d, z = self.config.deterministic, self.config.stochastic
+        d, z = self.config.deterministic, self.config.state_size
         zeros = torch.zeros(batch, z, device=device)
         return LatentState(
             torch.zeros(batch, d, device=device), zeros, zeros, torch.ones_like(zeros)
         )
 
-    def _gaussian(self, params: Tensor) -> tuple[Tensor, Tensor]:
-        mean, raw = params.chunk(2, -1)
-        return mean, nn.functional.softplus(raw) + self.config.min_std
+    def _statistics(self, params: Tensor) -> tuple[Tensor, Tensor]:
+        """A network's output as the ``mean``/``std`` of :class:`LatentState`."""
+        config = self.config
+        if config.latent == "gaussian":
+            mean, raw = params.chunk(2, -1)
+            return mean, nn.functional.softplus(raw) + config.min_std
+        logits = params.unflatten(-1, (config.stochastic, config.classes))
+        probs = (1 - config.unimix) * logits.softmax(-1) + config.unimix / config.classes
+        probs = probs.flatten(-2)
+        return probs, (probs * (1 - probs)).sqrt()
+
+    def _sample(self, mean: Tensor, std: Tensor) -> Tensor:
+        """A sample of s: reparameterised for a Gaussian; for a categorical state one class per
+        group, one-hot, with the probabilities' gradient passed straight through."""
+        if self.config.latent == "gaussian":
+            return mean + std * torch.randn_like(std)
+        probs = mean.unflatten(-1, (self.config.stochastic, self.config.classes))
+        index = torch.multinomial(probs.reshape(-1, self.config.classes), 1)
+        one_hot = nn.functional.one_hot(index.view(probs.shape[:-1]), self.config.classes)
+        return (one_hot.to(probs.dtype) + probs - probs.detach()).flatten(-2)
+
+    def kl(self, posterior: LatentState, prior: LatentState) -> Tensor:
+        """:math:`D_{KL}[q(s_t) \\| p(s_t)]` per step, summed over the state's dimensions (or
+        groups): the KL of Eq. 20."""
+        if self.config.latent == "gaussian":
+            return kl_divergence(
+                Normal(posterior.mean, posterior.std), Normal(prior.mean, prior.std)
+            ).sum(-1)
+        shape = (self.config.stochastic, self.config.classes)
+        p, q = posterior.mean.unflatten(-1, shape), prior.mean.unflatten(-1, shape)
+        return (p * (p.log() - q.log())).sum((-2, -1))
 
     def prior(self, state: LatentState, action: Tensor, sample: bool = True) -> LatentState:
         """One imagined step of Eq. 13 (``\\label{eq:rssm}``): :math:`h_t = f(h_{t-1}, s_{t-1},
         a_{t-1})`, :math:`\\hat s_t \\sim p(\\cdot|h_t)` (``sample=False``: its mean)."""
         h = self.gru(self.input(torch.cat([state.s, action], -1)), state.h)
-        mean, std = self._gaussian(self.prior_net(h))
-        s = mean + std * torch.randn_like(std) if sample else mean
+        mean, std = self._statistics(self.prior_net(h))
+        s = self._sample(mean, std) if sample else mean
         return LatentState(h, s, mean, std)
 
     def posterior(self, h: Tensor, embedding: Tensor) -> tuple[Tensor, Tensor]:
         """Mean and std of :math:`q(s_t | h_t, o_t)`."""
-        return self._gaussian(self.posterior_net(torch.cat([h, embedding], -1)))
+        return self._statistics(self.posterior_net(torch.cat([h, embedding], -1)))
 
     def filter_step(
         self,
@@ -135,7 +163,7 @@ class RSSM(nn.Module):
         state = LatentState(state.h * keep, state.s * keep, state.mean, state.std)
         prior = self.prior(state, prev_action * keep)
         mean, std = self.posterior(prior.h, embedding)
-        sample = mean if deterministic else mean + std * torch.randn_like(std)
+        sample = mean if deterministic else self._sample(mean, std)
         return LatentState(prior.h, sample, mean, std), prior
 
     def observe(
@@ -168,14 +196,15 @@ class RSSM(nn.Module):
         return self.likelihood(torch.cat([state.h, state.s], -1))
 
 
-def _balanced(posterior: LatentState, prior: LatentState, kl: Tensor, balance: float) -> Tensor:
+def _balanced(
+    rssm: RSSM, posterior: LatentState, prior: LatentState, kl: Tensor, balance: float
+) -> Tensor:
     """``kl``'s value with its gradient shared ``2 * balance`` to the prior and ``2 * (1 -
     balance)`` to the posterior (``balance = 0.5``: ``kl`` itself)."""
     if balance == 0.5:
         return kl
-    post, pri = posterior.distribution, prior.distribution
-    to_prior = kl_divergence(Normal(post.loc.detach(), post.scale.detach()), pri).sum(-1)
-    to_posterior = kl_divergence(post, Normal(pri.loc.detach(), pri.scale.detach())).sum(-1)
+    to_prior = rssm.kl(posterior.detach(), prior)
+    to_posterior = rssm.kl(posterior, prior.detach())
     return 2 * balance * to_prior + 2 * (1 - balance) * to_posterior - kl.detach()
 
 
@@ -250,9 +279,9 @@ class WorldModel(nn.Module):
         proprio_nll = _gaussian_nll(
             proprioception, batch["proprioception"], self.config.proprioception_std, (-1,)
         )
-        kl = kl_divergence(posterior.distribution, prior.distribution).sum(-1)
+        kl = self.rssm.kl(posterior, prior)
         kl_loss = self.config.kl_scale * free_nats(
-            _balanced(posterior, prior, kl, self.config.kl_balance),
+            _balanced(self.rssm, posterior, prior, kl, self.config.kl_balance),
             self.config.free_nats,
             self.config.free_nats_over,
         )
