@@ -167,6 +167,26 @@ def test_categorical_samples_follow_their_probabilities_with_straight_through_gr
     torch.testing.assert_close(grad_sample, grad_probs)
 
 
+def test_without_sampling_a_categorical_state_takes_each_groups_most_probable_class() -> None:
+    from selfprior_mj.world_model.rssm import LatentState
+
+    torch.manual_seed(0)
+    rssm = _categorical_rssm()
+    start = LatentState(torch.randn(3, rssm.config.deterministic), *([torch.zeros(3, 20)] * 3))
+    prior = rssm.prior(start, torch.zeros(3, 2), sample=False)
+    expected = prior.mean.view(3, 4, 5).argmax(-1)
+    torch.testing.assert_close(prior.s.view(3, 4, 5).argmax(-1), expected)
+    torch.testing.assert_close(prior.s.sum(-1), torch.full((3,), 4.0))  # one-hot groups
+    posterior, _ = rssm.filter_step(
+        start, torch.zeros(3, 2), torch.randn(3, 8), torch.zeros(3, dtype=torch.bool), True
+    )
+    torch.testing.assert_close(posterior.s, rssm._mode(posterior.mean))
+    assert set(posterior.s.unique().tolist()) == {0.0, 1.0}
+    gaussian = RSSM(RSSMConfig(), embedding=8, n_actions=2)
+    mean = torch.randn(3, 30)
+    assert gaussian._mode(mean) is mean
+
+
 def test_the_categorical_kl_is_the_sum_over_groups_of_each_groups_kl() -> None:
     from torch.distributions import Categorical, Independent, kl_divergence
 

@@ -27,7 +27,7 @@ __all__ = ["Imagination", "imagine", "open_loop"]
 Policy = Callable[[LatentState, int], tuple[Tensor, Tensor | None]]
 """``(state, tau) -> (action, log_prob or None)``: the action taken in ``state`` at step ``tau``."""
 Prior = Callable[[LatentState, Tensor], LatentState]
-"""``(state, action) -> next state``: ``RSSM.prior`` (or its mean, ``sample=False``)."""
+"""``(state, action) -> next state``: ``RSSM.prior`` (or its mode, ``sample=False``)."""
 
 
 @dataclass

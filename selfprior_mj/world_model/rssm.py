@@ -122,6 +122,17 @@ class RSSM(nn.Module):
         one_hot = nn.functional.one_hot(index.view(probs.shape[:-1]), self.config.classes)
         return (one_hot.to(probs.dtype) + probs - probs.detach()).flatten(-2)
 
+    def _mode(self, mean: Tensor) -> Tensor:
+        """The most probable s: a Gaussian's mean; for a categorical state each group's most
+        probable class, one-hot. A state that acts or imagines without sampling stays on the
+        one-hot states the networks were trained on, where the class probabilities themselves
+        (a categorical state's ``mean``) would be a point between them."""
+        if self.config.latent == "gaussian":
+            return mean
+        probs = mean.unflatten(-1, (self.config.stochastic, self.config.classes))
+        one_hot = nn.functional.one_hot(probs.argmax(-1), self.config.classes)
+        return one_hot.to(probs.dtype).flatten(-2)
+
     def kl(self, posterior: LatentState, prior: LatentState) -> Tensor:
         """:math:`D_{KL}[q(s_t) \\| p(s_t)]` per step, summed over the state's dimensions (or
         groups): the KL of Eq. 20."""
@@ -135,10 +146,10 @@ class RSSM(nn.Module):
 
     def prior(self, state: LatentState, action: Tensor, sample: bool = True) -> LatentState:
         """One imagined step of Eq. 13 (``\\label{eq:rssm}``): :math:`h_t = f(h_{t-1}, s_{t-1},
-        a_{t-1})`, :math:`\\hat s_t \\sim p(\\cdot|h_t)` (``sample=False``: its mean)."""
+        a_{t-1})`, :math:`\\hat s_t \\sim p(\\cdot|h_t)` (``sample=False``: its mode, a Gaussian's mean)."""
         h = self.gru(self.input(torch.cat([state.s, action], -1)), state.h)
         mean, std = self._statistics(self.prior_net(h))
-        s = self._sample(mean, std) if sample else mean
+        s = self._sample(mean, std) if sample else self._mode(mean)
         return LatentState(h, s, mean, std)
 
     def posterior(self, h: Tensor, embedding: Tensor) -> tuple[Tensor, Tensor]:
@@ -156,14 +167,14 @@ class RSSM(nn.Module):
         """One filtering step of Eq. 13: the prior from the last state and the action that led
         to :math:`o_t`, then the posterior :math:`q(s_t | h_t, o_t)` from the embedding; the
         state restarts from zeros where ``is_first``. Returns ``(posterior, prior)``; the
-        posterior's ``s`` is a sample, or its mean with ``deterministic``. The one filter step
+        posterior's ``s`` is a sample, or its mode with ``deterministic`` (:meth:`_mode`). The one filter step
         of training (:meth:`observe`) and acting (``SelfPriorAgent.step``).
         """
         keep = (~is_first).float()[:, None]
         state = LatentState(state.h * keep, state.s * keep, state.mean, state.std)
         prior = self.prior(state, prev_action * keep)
         mean, std = self.posterior(prior.h, embedding)
-        sample = mean if deterministic else self._sample(mean, std)
+        sample = self._mode(mean) if deterministic else self._sample(mean, std)
         return LatentState(prior.h, sample, mean, std), prior
 
     def observe(
