@@ -23,15 +23,20 @@ ENV = tasks.load("sticker_reach")
 # -- shapes and episode boundaries -------------------------------------------------------------
 
 
-def test_world_model_and_imagination_shapes() -> None:
-    agent = debug_agent(dataclasses.replace(debug(), rssm=paper().rssm))
-    B, L = 3, 6
-    batch = {
+def _random_batch(B: int, L: int) -> dict[str, torch.Tensor]:
+    """A replay batch of B sequences of L random frames of the paper's body, none first."""
+    return {
         "tactile": torch.rand(B, L, 80, 30),
         "proprioception": torch.rand(B, L, 3),
         "prev_action": torch.rand(B, L, 3),
         "is_first": torch.zeros(B, L, dtype=torch.bool),
     }
+
+
+def test_world_model_and_imagination_shapes() -> None:
+    agent = debug_agent(dataclasses.replace(debug(), rssm=paper().rssm))
+    B, L = 3, 6
+    batch = _random_batch(B, L)
     loss, terms, posterior = agent.world_model.loss(batch)
     assert (
         loss.shape == () and posterior.h.shape == (B, L, 200) and posterior.s.shape == (B, L, 30)
@@ -212,12 +217,7 @@ def test_a_categorical_agent_filters_imagines_and_trains_its_world_model() -> No
     )
     agent = debug_agent(config)
     B, L = 2, 5
-    batch = {
-        "tactile": torch.rand(B, L, 80, 30),
-        "proprioception": torch.rand(B, L, 3),
-        "prev_action": torch.rand(B, L, 3),
-        "is_first": torch.zeros(B, L, dtype=torch.bool),
-    }
+    batch = _random_batch(B, L)
     loss, _, posterior = agent.world_model.loss(batch)
     assert posterior.s.shape == (B, L, 20) and torch.isfinite(loss)
     loss.backward()

@@ -167,8 +167,8 @@ class RSSM(nn.Module):
         """One filtering step of Eq. 13: the prior from the last state and the action that led
         to :math:`o_t`, then the posterior :math:`q(s_t | h_t, o_t)` from the embedding; the
         state restarts from zeros where ``is_first``. Returns ``(posterior, prior)``; the
-        posterior's ``s`` is a sample, or its mode with ``deterministic`` (:meth:`_mode`). The one filter step
-        of training (:meth:`observe`) and acting (``SelfPriorAgent.step``).
+        posterior's ``s`` is a sample, or its mode with ``deterministic`` (:meth:`_mode`). The
+        one filter step of training (:meth:`observe`) and acting (``SelfPriorAgent.step``).
         """
         keep = (~is_first).float()[:, None]
         state = LatentState(state.h * keep, state.s * keep, state.mean, state.std)
