@@ -386,6 +386,38 @@ def test_a_run_interrupted_and_resumed_ends_with_the_uninterrupted_weights(
     assert _differing(tmp_path / "whole", tmp_path / "cut") == []
 
 
+def test_a_run_stopped_inside_pretraining_resumes_there_with_the_uninterrupted_weights(
+    tmp_path, monkeypatch
+) -> None:
+    """Checkpoints every 2 of 5 pretraining updates; Ctrl-C at the fourth: the checkpoint holds
+    the initial episodes and 2 updates, and the resumed run collects nothing before the 3
+    updates it owes, ending with the weights of a run never stopped (and checkpointing inside
+    pretraining changes nothing either)."""
+    overrides = [*SHORT, "training.pretrain_updates=5"]
+    every2 = apply_overrides(debug(), [*overrides, "training.pretrain_checkpoint_every=2"])
+    train(apply_overrides(debug(), overrides), tmp_path / "whole", seed=5, progress=False)
+    train(every2, tmp_path / "every2", seed=5, progress=False)
+    assert _differing(tmp_path / "whole", tmp_path / "every2") == []
+    update, pretraining = SelfPriorAgent.update, []
+
+    def interrupted(self, batch, rng, behaviour=True):
+        if not behaviour:
+            pretraining.append(1)
+            if len(pretraining) == 4:
+                raise KeyboardInterrupt
+        return update(self, batch, rng, behaviour=behaviour)
+
+    monkeypatch.setattr(SelfPriorAgent, "update", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        train(every2, tmp_path / "cut", seed=5, progress=False)
+    progress = read_checkpoint(tmp_path / "cut")["progress"]
+    assert (progress["episodes"], progress["updates"]) == (every2.training.initial_episodes, 2)
+    monkeypatch.setattr(SelfPriorAgent, "update", update)
+    train(every2, tmp_path / "cut", resume=True, progress=False)
+    assert _differing(tmp_path / "whole", tmp_path / "cut") == []
+    assert len(list((tmp_path / "cut" / "episodes").glob("*.npz"))) == every2.training.episodes
+
+
 def test_a_run_killed_at_any_moment_and_resumed_ends_with_the_uninterrupted_weights(
     tmp_path,
 ) -> None:

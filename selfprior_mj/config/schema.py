@@ -306,6 +306,9 @@ class TrainingConfig:
     """Episodes the replay keeps, the oldest dropped first (Table 3, "Replay buffer size")."""
     pretrain_updates: int = 0
     """World-model and self-prior updates on the initial episodes before any actor update."""
+    pretrain_checkpoint_every: int = 1000
+    """Pretraining updates between checkpoints (0: none until pretraining ends), so that a run
+    stopped during a long pretraining resumes inside it."""
     updates_per_episode: int = 100
     """Updates after each episode (Table 3, "Training epochs per episode"; per batch of ``envs``
     episodes: ``updates_per_episode * envs``)."""
@@ -331,6 +334,11 @@ class TrainingConfig:
 
     def __post_init__(self) -> None:
         _check_choices(self)
+        if self.pretrain_checkpoint_every < 0:
+            raise ValueError(
+                "training.pretrain_checkpoint_every must be 0 (no checkpoint inside pretraining) "
+                f"or a number of updates, not {self.pretrain_checkpoint_every}"
+            )
 
 
 @dataclass(frozen=True)

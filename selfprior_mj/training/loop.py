@@ -18,7 +18,9 @@ Schedule (§4.2): ``initial_episodes`` babbling episodes, then each episode is d
 with probability ``policy_fraction`` (with exploration noise) or babbles, and has a sticker with
 probability ``sticker_fraction``; after each batch of ``envs`` episodes come
 ``updates_per_episode * envs`` updates. With ``pretrain_updates``, the world model and the
-self-prior first train alone on the initial episodes for that many updates.
+self-prior first train alone on the initial episodes for that many updates, checkpointed every
+``pretrain_checkpoint_every`` of them: a run stopped during pretraining resumes inside it, with
+the uninterrupted run's weights.
 
 Evaluation-only quantities (where the hand is, the hand-sticker distance, removal) are logged
 for the experimenter under ``diagnostics/`` and never reach the agent, except as the per-step
@@ -342,6 +344,46 @@ class StageClock:
         return getattr(self.agent, "compile_seconds", 0.0)
 
 
+def _inside_pretraining(done: dict, t) -> bool:
+    """The run has its initial episodes and still owes pretraining updates."""
+    return done["episodes"] >= t.initial_episodes and done["updates"] < t.pretrain_updates
+
+
+def _pretrain(agent, replay, rng, done, t, writer, clock, progress, start, envs, run_dir) -> None:
+    """The model-only updates pretraining still owes, logged every 100 updates and checkpointed
+    every ``t.pretrain_checkpoint_every`` (0: only the checkpoint after the episodes' cadence)."""
+    every = t.pretrain_checkpoint_every or t.pretrain_updates
+    bar = tqdm(
+        total=t.pretrain_updates,
+        initial=done["updates"],
+        desc="pretraining",
+        unit="update",
+        disable=not progress,
+        leave=False,
+    )
+    totals: dict[str, list[float]] = {}
+    try:
+        while done["updates"] < t.pretrain_updates:
+            with clock("pretraining"):
+                chunk = min(every - done["updates"] % every, t.pretrain_updates - done["updates"])
+                for _ in range(chunk):
+                    batch = replay.sample(t.batch, t.length, rng)
+                    for key, value in agent.update(batch, rng, behaviour=False).items():
+                        totals.setdefault(key, []).append(value)
+                    done["updates"] += 1
+                    bar.update()
+                    if done["updates"] % 100 == 0:
+                        for key, values in totals.items():
+                            writer.add_scalar(key, float(np.mean(values)), done["updates"])
+                        totals = {}
+            if done["updates"] < t.pretrain_updates:
+                with clock("pretraining"):
+                    done["seconds"] = time.perf_counter() - start
+                    _save_checkpoint(run_dir, agent, done, rng, envs)
+    finally:
+        bar.close()
+
+
 def train(
     config: Config,
     run_dir: str | Path,
@@ -427,11 +469,17 @@ def train(
     )
     start, since_checkpoint = time.perf_counter() - done["seconds"], 0
     clock = StageClock(done.setdefault("stages", {}), agent)
+    # A checkpoint written inside pretraining already holds the episodes that pretraining
+    # follows: the first pass of the loop goes straight back to the updates it still owes.
+    collected = resume and _inside_pretraining(done, t)
     try:
         while done["episodes"] < t.episodes:
-            plans = [_plan(config, done["episodes"] + i, rng) for i in range(len(envs))]
-            with clock("training"):
-                episodes, diagnostics = collect(agent, envs, plans, config, rng)
+            if collected:
+                episodes, diagnostics, collected = [], [], False
+            else:
+                plans = [_plan(config, done["episodes"] + i, rng) for i in range(len(envs))]
+                with clock("training"):
+                    episodes, diagnostics = collect(agent, envs, plans, config, rng)
             for episode, d in zip(episodes, diagnostics, strict=True):
                 episode.save(run.episodes / f"{done['episodes']:06d}.npz")
                 replay.add(episode)
@@ -455,24 +503,10 @@ def train(
                             done["episodes"],
                         )
             bar.update(len(episodes))
-            if done["episodes"] >= t.initial_episodes and done["updates"] < t.pretrain_updates:
-                totals = {}
-                with clock("pretraining"):
-                    for _ in tqdm(
-                        range(t.pretrain_updates - done["updates"]),
-                        desc="pretraining",
-                        unit="update",
-                        disable=not progress,
-                        leave=False,
-                    ):
-                        batch = replay.sample(t.batch, t.length, rng)
-                        for key, value in agent.update(batch, rng, behaviour=False).items():
-                            totals.setdefault(key, []).append(value)
-                        done["updates"] += 1
-                        if done["updates"] % 100 == 0:
-                            for key, values in totals.items():
-                                writer.add_scalar(key, float(np.mean(values)), done["updates"])
-                            totals = {}
+            if _inside_pretraining(done, t):
+                _pretrain(
+                    agent, replay, rng, done, t, writer, clock, progress, start, envs, run_dir
+                )
                 # The one-off pretraining is no episode's cost: restart the bar's clock so that
                 # its rate and ETA are the training's, not the pretraining's.
                 bar.unpause()
