@@ -172,6 +172,26 @@ def test_the_distance_probe_holds_the_hand_where_asked_and_reads_the_actor() -> 
     assert np.isfinite(result["log_prob"]).all()
 
 
+def test_the_distance_probe_scores_removal_by_the_same_frame_without_the_sticker(
+    monkeypatch,
+) -> None:
+    """``removal_gain`` filters the held frame without the sticker from the same state and
+    action: where the sticker shows it moves the self-prior's input, and where the frame
+    without it is the frame felt (the skin patched to ignore the sticker) it is exactly 0."""
+    from selfprior_mj.body import InfantPhysics
+
+    config = preset("debug")
+    env = tasks.load("sticker_reach")
+    model = SelfPriorAgent(config, env.observation_spec(), env.action_spec())
+    model.self_prior_log_prob = lambda state: state.mean.sum(-1)  # any function of the state
+    result = self_prior_by_distance(model, seeds=[0], distances_mm=(0, 12), hold=3)
+    assert all(gain != 0.0 for gain in result["removal_gain"])
+    tactile = InfantPhysics.tactile
+    monkeypatch.setattr(InfantPhysics, "tactile", lambda self, sticker_on: tactile(self, True))
+    result = self_prior_by_distance(model, seeds=[0], distances_mm=(0, 12), hold=3)
+    assert result["removal_gain"] == [0.0, 0.0]
+
+
 @pytest.mark.parametrize("drawn", [0.0, 1.0])
 def test_the_imagination_probe_reads_the_decoded_sticker_where_the_hand_left_it(
     monkeypatch, drawn

@@ -103,15 +103,17 @@ def describe(report: dict) -> str:
     if by_distance:
         lines.append(
             "  hand held on the skin d mm from the sticker: self-prior log p / actor's approach"
+            " / what removal would add to log p"
         )
         lines.append(
             "    "
             + "  ".join(
-                f"{d:.0f} mm: {p:+.1f} / {a:+.1f} mm"
-                for d, p, a in zip(
+                f"{d:.0f} mm: {p:+.1f} / {a:+.1f} mm / {g:+.1f}"
+                for d, p, a, g in zip(
                     by_distance["distances_mm"],
                     by_distance["log_prob"],
                     by_distance["approach_mm"],
+                    by_distance["removal_gain"],
                     strict=True,
                 )
             )

@@ -199,7 +199,9 @@ def _hold_near_sticker(
     slides on the skin to the point ``distance_mm`` from the sticker's centre on the line
     towards where the hand was, and the model filters every frame. Returns ``(env, posterior
     state, unit vector from the sticker outwards)`` at the ``hold``-th frame within 1.5 mm of
-    the point, or ``None`` if the hand never got there in ``max_steps``."""
+    the point, or ``None`` if the hand never got there in ``max_steps``. The env's
+    ``last_filter`` attribute keeps ``(state, previous action)`` from before that frame's
+    filtering, for a counterfactual frame filtered in its place (:func:`_without_sticker`)."""
     env = evaluation_env(task, k, attach_step=5, episode_length=max_steps)
     env.task.removal_steps = 10**9
     physics = env.physics
@@ -207,6 +209,7 @@ def _hold_near_sticker(
     posterior = _Posterior(model)
     target, away, held = None, None, 0
     while not time_step.last():
+        env.last_filter = (posterior.state, posterior._prev_action)
         state = posterior.observe(time_step.observation, time_step.first())
         if env.task.sticker_attached and target is None:
             sticker = physics.sticker_position()
@@ -224,6 +227,15 @@ def _hold_near_sticker(
         posterior.acted(action)
         time_step = env.step(action)
     return None
+
+
+def _without_sticker(model: SelfPriorAgent, env, observation: dict) -> LatentState:
+    """The posterior had the frame :func:`_hold_near_sticker` stopped at been felt without the
+    sticker (the same pose, the skin's frame with the sticker off), filtered from the same
+    state and action."""
+    state, prev_action = env.last_filter
+    clean = dict(observation, tactile=env.physics.tactile(sticker_on=False).astype(np.float32))
+    return model.step_one(state, prev_action, clean, False)[1]
 
 
 @torch.no_grad()
@@ -246,7 +258,11 @@ def self_prior_by_distance(
 
     - ``log_prob``: the self-prior's log-density of the posterior state;
     - ``approach_mm``: how far the actor's mean action would move the hand towards the sticker
-      (mm, > 0 towards it).
+      (mm, > 0 towards it);
+    - ``removal_gain``: the self-prior's log-density of the same frame felt without the sticker
+      minus ``log_prob`` (nats): what removing the sticker would bring the self-prior term of
+      Eq. 24 there. Where the hand hides the sticker it is 0; where it is near 0 beside the
+      sticker, the EFE pays for covering the sticker but not for the steps that remove it.
 
     Returns per-distance medians over the seeds whose point the hand reached (``episodes``),
     with the 3-D hand-sticker distance where it was held (``held_at_mm``).
@@ -264,6 +280,8 @@ def self_prior_by_distance(
             env, state, _ = held
             physics = env.physics
             log_prob = float(model.self_prior_log_prob(state)[0])
+            observation = env.task.get_observation(physics)
+            clean = float(model.self_prior_log_prob(_without_sticker(model, env, observation))[0])
             mean_action = model.actor(model.features(state), deterministic=True)[0].cpu().numpy()
             before = env.task.hand_to_sticker_distance(physics)
             start = physics.joint_positions()
@@ -274,7 +292,7 @@ def self_prior_by_distance(
                 else before
             )
             physics.set_joint_positions(start)
-            scored.append((log_prob, 1000 * (before - moved), 1000 * before))
+            scored.append((log_prob, 1000 * (before - moved), 1000 * before, clean - log_prob))
 
     def median(column: int) -> list[float]:
         return [float(np.median([r[column] for r in v])) if v else math.nan for v in rows.values()]
@@ -284,6 +302,7 @@ def self_prior_by_distance(
         "log_prob": median(0),
         "approach_mm": median(1),
         "held_at_mm": median(2),
+        "removal_gain": median(3),
         "episodes": [len(v) for v in rows.values()],
     }
 
