@@ -28,6 +28,7 @@ keeps the sticker once the hand moves away from it.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -191,17 +192,36 @@ def decoded_sticker(
     }
 
 
+@dataclass
+class _Held:
+    """Where :func:`_hold_near_sticker` stopped: the env, the posterior after the held frame,
+    the unit vector from the sticker outwards, and what filtered that frame (the state and
+    action before it, the frame itself)."""
+
+    env: object
+    state: LatentState
+    away: np.ndarray
+    before: LatentState
+    prev_action: torch.Tensor
+    observation: dict
+
+    def without_sticker(self, model: SelfPriorAgent) -> LatentState:
+        """The posterior had the held frame been felt without the sticker (the same pose, the
+        skin's frame with the sticker off), filtered from the same state and action."""
+        clean = self.env.physics.tactile(sticker_on=False).astype(np.float32)
+        frame = dict(self.observation, tactile=clean)
+        return model.step_one(self.before, self.prev_action, frame, False)[1]
+
+
 def _hold_near_sticker(
     model: SelfPriorAgent, task: str, k: int, distance_mm: float, hold: int, max_steps: int
-):
+) -> _Held | None:
     """Evaluation seed ``k`` with the sticker on at step 5 (removal off, so the hand may stay in
     reach): a scripted hand (:func:`~selfprior_mj.probes.scripted.lattice_step_towards`)
     slides on the skin to the point ``distance_mm`` from the sticker's centre on the line
-    towards where the hand was, and the model filters every frame. Returns ``(env, posterior
-    state, unit vector from the sticker outwards)`` at the ``hold``-th frame within 1.5 mm of
-    the point, or ``None`` if the hand never got there in ``max_steps``. The env's
-    ``last_filter`` attribute keeps ``(state, previous action)`` from before that frame's
-    filtering, for a counterfactual frame filtered in its place (:func:`_without_sticker`)."""
+    towards where the hand was, and the model filters every frame. Returns the
+    :class:`_Held` at the ``hold``-th frame within 1.5 mm of the point, or ``None`` if the hand
+    never got there in ``max_steps``."""
     env = evaluation_env(task, k, attach_step=5, episode_length=max_steps)
     env.task.removal_steps = 10**9
     physics = env.physics
@@ -209,7 +229,7 @@ def _hold_near_sticker(
     posterior = _Posterior(model)
     target, away, held = None, None, 0
     while not time_step.last():
-        env.last_filter = (posterior.state, posterior._prev_action)
+        before, prev_action = posterior.state, posterior._prev_action
         state = posterior.observe(time_step.observation, time_step.first())
         if env.task.sticker_attached and target is None:
             sticker = physics.sticker_position()
@@ -220,22 +240,13 @@ def _hold_near_sticker(
             u, v, w = physics.hand_position()
             held += math.hypot(u - target[0], v - target[1]) < 1.5e-3 and w < 1e-3
             if held == hold:
-                return env, state, away
+                return _Held(env, state, away, before, prev_action, time_step.observation)
         action = (
             lattice_step_towards(env, target) if target is not None else np.zeros(model.n_actions)
         )
         posterior.acted(action)
         time_step = env.step(action)
     return None
-
-
-def _without_sticker(model: SelfPriorAgent, env, observation: dict) -> LatentState:
-    """The posterior had the frame :func:`_hold_near_sticker` stopped at been felt without the
-    sticker (the same pose, the skin's frame with the sticker off), filtered from the same
-    state and action."""
-    state, prev_action = env.last_filter
-    clean = dict(observation, tactile=env.physics.tactile(sticker_on=False).astype(np.float32))
-    return model.step_one(state, prev_action, clean, False)[1]
 
 
 @torch.no_grad()
@@ -277,11 +288,10 @@ def self_prior_by_distance(
             held = _hold_near_sticker(model, task, k, d, hold, max_steps)
             if held is None:
                 continue  # the point is off the workspace or the grid
-            env, state, _ = held
+            env, state = held.env, held.state
             physics = env.physics
             log_prob = float(model.self_prior_log_prob(state)[0])
-            observation = env.task.get_observation(physics)
-            clean = float(model.self_prior_log_prob(_without_sticker(model, env, observation))[0])
+            clean = float(model.self_prior_log_prob(held.without_sticker(model))[0])
             mean_action = model.actor(model.features(state), deterministic=True)[0].cpu().numpy()
             before = env.task.hand_to_sticker_distance(physics)
             start = physics.joint_positions()
@@ -362,7 +372,7 @@ def sticker_in_imagination(
         held = _hold_near_sticker(model, task, k, distance_mm, 6, max_steps)
         if held is None:
             continue
-        env, state, away = held
+        env, state, away = held.env, held.state, held.away
         physics, joints = env.physics, env.physics.controlled_joints
         taxels = _sticker_taxels(physics)
         if not taxels.any():

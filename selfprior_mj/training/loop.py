@@ -471,11 +471,11 @@ def train(
     clock = StageClock(done.setdefault("stages", {}), agent)
     # A checkpoint written inside pretraining already holds the episodes that pretraining
     # follows: the first pass of the loop goes straight back to the updates it still owes.
-    collected = resume and _inside_pretraining(done, t)
+    resumed_in_pretraining = resume and _inside_pretraining(done, t)
     try:
         while done["episodes"] < t.episodes:
-            if collected:
-                episodes, diagnostics, collected = [], [], False
+            if resumed_in_pretraining:
+                episodes, diagnostics, resumed_in_pretraining = [], [], False
             else:
                 plans = [_plan(config, done["episodes"] + i, rng) for i in range(len(envs))]
                 with clock("training"):
