@@ -272,8 +272,9 @@ def self_prior_by_distance(
       (mm, > 0 towards it);
     - ``removal_gain``: the self-prior's log-density of the same frame felt without the sticker
       minus ``log_prob`` (nats): what removing the sticker would bring the self-prior term of
-      Eq. 24 there. Where the hand hides the sticker it is 0; where it is near 0 beside the
-      sticker, the EFE pays for covering the sticker but not for the steps that remove it.
+      Eq. 24 there. It is 0 where the frame without the sticker is the frame felt; near 0
+      where the hand covers the sticker, it says the EFE pays for covering the sticker but not
+      for the steps that remove it.
 
     Returns per-distance medians over the seeds whose point the hand reached (``episodes``),
     with the 3-D hand-sticker distance where it was held (``held_at_mm``).
