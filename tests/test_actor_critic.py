@@ -56,7 +56,7 @@ class _KnownWorld:
 
         h = torch.zeros(n, config.rssm.deterministic)
         h[:, :4] = torch.rand(n, 4, generator=generator) * 2 - 1
-        z = torch.zeros(n, config.rssm.stochastic)
+        z = torch.zeros(n, config.rssm.state_size)
         return LatentState(h, z, z, torch.ones_like(z))
 
 

@@ -56,7 +56,8 @@ def test_a_categorical_state_needs_two_classes_and_a_uniform_share_below_one() -
         apply_overrides(configs.debug(), ["rssm.unimix=1.0"])
     config = apply_overrides(configs.debug(), ["rssm.latent=categorical", "rssm.classes=16"])
     assert config.rssm.state_size == config.rssm.stochastic * 16
-    assert configs.debug().rssm.state_size == configs.debug().rssm.stochastic
+    gaussian = apply_overrides(configs.debug(), ["rssm.latent=gaussian"])
+    assert gaussian.rssm.state_size == gaussian.rssm.stochastic
 
 
 def test_the_module_tuples_are_the_literals_choices() -> None:

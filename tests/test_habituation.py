@@ -37,9 +37,9 @@ def _states(agent, n: int, offset: float = 0.0) -> list[LatentState]:
     return [
         LatentState(
             torch.randn(1, config.deterministic, generator=g) * 0.1 + offset,
-            torch.randn(1, config.stochastic, generator=g) * 0.1 + offset,
-            torch.zeros(1, config.stochastic),
-            torch.ones(1, config.stochastic),
+            torch.randn(1, config.state_size, generator=g) * 0.1 + offset,
+            torch.zeros(1, config.state_size),
+            torch.ones(1, config.state_size),
         )
         for _ in range(n)
     ]

@@ -122,15 +122,32 @@ def test_the_whole_infants_babbling_hands_rest_on_the_skin_as_often_as_the_paper
     assert infant_rest.touching_steps >= paper_rest.touching_steps, infant_rest.describe()
 
 
-def test_the_arm5_preset_is_cpu_but_for_the_task_the_bias_and_the_schedule() -> None:
-    """``arm5`` changes from ``cpu`` only what its docstring lists: the task, the babbling bias
-    on the joints that lower this arm's hand, and 1200 episodes in place of 800."""
+def test_the_cpu_preset_is_the_screens_package_n() -> None:
+    """The CPU default is the learner the robustness screen froze (docs/experiments.md, package
+    N): the tactile decoder given the decoded pose, tactile standard deviation 0.5, the
+    categorical stochastic state (30 groups of 16 classes, DreamerV3's 1% mix), 1200
+    episodes."""
+    c = preset("cpu")
+    assert c.encoder.tactile_given_pose and c.rssm.tactile_std == 0.5
+    assert (c.rssm.latent, c.rssm.stochastic, c.rssm.classes, c.rssm.unimix) == (
+        "categorical",
+        30,
+        16,
+        0.01,
+    )
+    assert c.training.episodes == 1200
+    assert c.rssm.state_size == 480
+
+
+def test_the_arm5_preset_is_cpu_but_for_the_task_and_the_bias() -> None:
+    """``arm5`` changes from ``cpu`` only what its docstring lists: the task and the babbling
+    bias on the joints that lower this arm's hand; the learner and the schedule are the same."""
     cpu_, arm = preset("cpu"), preset("arm5")
     changed = {
         name
         for name in TrainingConfig.__dataclass_fields__
         if getattr(cpu_.training, name) != getattr(arm.training, name)
     }
-    assert changed == {"task", "babbling_bias", "episodes"}
+    assert changed == {"task", "babbling_bias"}
     assert (arm.training.task, arm.training.episodes) == ("sticker_reach_arm5", 1200)
     assert dataclasses.replace(arm, preset="cpu", training=cpu_.training) == cpu_

@@ -183,7 +183,7 @@ def test_the_distance_probe_scores_removal_by_the_same_frame_without_the_sticker
     config = preset("debug")
     env = tasks.load("sticker_reach")
     model = SelfPriorAgent(config, env.observation_spec(), env.action_spec())
-    model.self_prior_log_prob = lambda state: state.mean.sum(-1)  # any function of the state
+    model.self_prior_log_prob = lambda state: (state.mean**2).sum(-1)  # any function of it
     result = self_prior_by_distance(model, seeds=[0], distances_mm=(0, 12), hold=3)
     assert all(gain != 0.0 for gain in result["removal_gain"])
     tactile = InfantPhysics.tactile

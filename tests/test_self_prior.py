@@ -95,8 +95,12 @@ def _assert_one_update_scores_the_self_prior(agent: SelfPriorAgent) -> None:
 @pytest.mark.parametrize("modalities", ["touch+proprioception", "touch", "proprioception"])
 def test_the_self_prior_sees_only_the_modalities_it_is_given(modalities) -> None:
     """Touch-only (the ablation of §4.2) must not depend on where the decoded hand is, nor
-    proprioception-only on the decoded touch; the multimodal default is the embedding itself."""
-    config = apply_overrides(debug(), [f"self_prior.modalities={modalities}"])
+    proprioception-only on the decoded touch; the multimodal default is the embedding itself.
+    (A tactile decoder given the decoded pose, ``encoder.tactile_given_pose``, makes the decoded
+    touch depend on the pose by design, so it is off here.)"""
+    config = apply_overrides(
+        debug(), [f"self_prior.modalities={modalities}", "encoder.tactile_given_pose=false"]
+    )
     agent = debug_agent(config)
     wm = agent.world_model
     state = agent.initial_state(4)

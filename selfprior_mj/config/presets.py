@@ -43,10 +43,24 @@ def cpu() -> Config:
 
     Changes from :func:`paper`, one a line, each with its reason:
 
-    - ``training.envs = 8``, ``episode_length = 250``, ``episodes = 800``, ``initial_episodes =
-      64``: vectorised environments fill the replay at no cost, shorter episodes give more starts
-      and sticker events per step, and 800 episodes is the schedule that reached best from scratch
-      (docs/experiments.md#800-episodes-and-where-the-free-nats-clamp-the-kl).
+    - ``training.envs = 8``, ``episode_length = 250``, ``initial_episodes = 64``: vectorised
+      environments fill the replay at no cost, and shorter episodes give more starts and sticker
+      events per step (docs/experiments.md#800-episodes-and-where-the-free-nats-clamp-the-kl).
+    - ``training.episodes = 1200``: the learner below turns touches into removals on every
+      training seed screened with this schedule, on both bodies
+      (docs/experiments.md#2026-12-24-package-n-on-arm5-seed-3-and-cpu-seed-2-both-pass).
+    - ``rssm.latent = "categorical"`` (30 one-hot groups of 16 classes, 1% uniform mix; the
+      state of DreamerV2 and DreamerV3): whether a covered sticker is still there is a discrete
+      fact, and a Gaussian prior unsure of it decodes half a sticker, so leaving it looks in
+      imagination like being rid of half of it; a categorical prior's futures either hold it or
+      do not
+      (docs/experiments.md#2026-12-24-package-n-registered-before-its-runs-gs-likelihood-with-a-categorical-state).
+    - ``encoder.tactile_given_pose = true``, ``rssm.tactile_std = 0.5``: Eq. 20's tactile
+      likelihood is decoded from the latent state and the decoded pose, so the latent carries
+      what the pose does not explain (a sticker), and a sharper likelihood gives the 4 mm
+      sticker's taxels weight against the KL; without them the world model of some training
+      seeds does not draw the sticker at all
+      (docs/experiments.md#2026-12-22-package-g-on-cpu-seeds-1-and-2-at-1200-episodes-both-pass).
     - ``training.pretrain_updates = 4000``: the world model and the self-prior first learn from
       the babbling episodes alone, so the actor never trains on a model that does not yet draw
       the sticker (docs/experiments.md#2026-12-18-the-configs-docstrings-moved-here).
@@ -84,15 +98,24 @@ def cpu() -> Config:
       collected at once, so evaluations come at even intervals
       (docs/experiments.md#2026-12-18-the-configs-docstrings-moved-here).
 
-    Measured and not adopted (a sharper tactile likelihood, two actor updates per world-model
+    Measured and not adopted (a Bernoulli or calibrated tactile likelihood, DreamerV3's KL, the
+    authors' score-function actor, observation overshooting, two actor updates per world-model
     update, the paper's sequence length):
-    docs/experiments.md#2026-12-18-the-configs-docstrings-moved-here and the sections it points to.
+    docs/experiments.md#2026-12-18-the-configs-docstrings-moved-here and the screen's sections
+    from docs/experiments.md#2026-12-22-the-robustness-screen-its-protocol-written-before-any-of-its-runs.
     """
     base = paper()
     return dataclasses.replace(
         base,
         preset="cpu",
-        rssm=dataclasses.replace(base.rssm, proprioception_std=0.05, kl_balance=0.8),
+        encoder=dataclasses.replace(base.encoder, tactile_given_pose=True),
+        rssm=dataclasses.replace(
+            base.rssm,
+            proprioception_std=0.05,
+            tactile_std=0.5,
+            kl_balance=0.8,
+            latent="categorical",
+        ),
         self_prior=dataclasses.replace(base.self_prior, episodes="random"),
         actor_critic=dataclasses.replace(
             base.actor_critic, inputs="full", start_states=128, lr=1e-4
@@ -101,7 +124,7 @@ def cpu() -> Config:
             base.training,
             envs=8,
             episode_length=250,
-            episodes=800,
+            episodes=1200,
             initial_episodes=64,
             pretrain_updates=4000,
             updates_per_episode=5,
@@ -180,7 +203,7 @@ def privileged() -> Config:
 
 def arm5() -> Config:
     """:func:`cpu` on the 5-joint arm (``sticker_reach_arm5``), changing only what its larger
-    action space needs.
+    action space needs (the same learner and schedule).
 
     - ``training.task = "sticker_reach_arm5"``.
     - ``training.babbling_bias = (0, -0.3, -0.1, 0, 0)``: the cpu preset's downward bias of the
@@ -189,10 +212,6 @@ def arm5() -> Config:
       in :func:`cpu`: over the grid it touches nearly always (tests/test_presets.py), and the
       roll's bias is the smallest that does
       (docs/experiments.md#2026-12-18-the-5-joint-arm-kept-its-hand-off-the-skin).
-    - ``training.episodes = 1200``: with five joints the actor's mean action at a touched
-      sticker first learns a two-step cycle across the edge of reach, and it takes the longer
-      schedule for the touch to become a removal on every training seed
-      (docs/experiments.md#2026-12-21-the-5-joint-arm-at-1200-episodes).
     """
     base = cpu()
     return dataclasses.replace(
@@ -202,7 +221,6 @@ def arm5() -> Config:
             base.training,
             task="sticker_reach_arm5",
             babbling_bias=(0.0, -0.3, -0.1, 0.0, 0.0),
-            episodes=1200,
         ),
     )
 
