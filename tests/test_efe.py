@@ -41,7 +41,9 @@ def test_efe_signs_familiar_observations_cost_less() -> None:
 class _PreferArmStraight:
     """A fixed preferred prior: a Gaussian over normalised proprioception at (-1, -1, -1)."""
 
-    def log_prob(self, tactile: torch.Tensor, proprioception: torch.Tensor) -> torch.Tensor:
+    def log_prob(
+        self, skin: dict[str, torch.Tensor], proprioception: torch.Tensor
+    ) -> torch.Tensor:
         return -0.5 * (proprioception + 1.0).square().sum(-1)
 
 

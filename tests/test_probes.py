@@ -71,7 +71,7 @@ def test_the_decoded_sticker_reads_the_sticker_taxels_only(monkeypatch) -> None:
         def decode(state):
             physics = frames["env"].physics
             tactile = torch.as_tensor(physics.tactile(sticker_on=sticker_on))[None]
-            return tactile, torch.zeros(1, 3)
+            return {"tactile": tactile}, torch.zeros(1, 3)
 
         return decode
 
@@ -186,8 +186,8 @@ def test_the_distance_probe_scores_removal_by_the_same_frame_without_the_sticker
     model.self_prior_log_prob = lambda state: (state.mean**2).sum(-1)  # any function of it
     result = self_prior_by_distance(model, seeds=[0], distances_mm=(0, 12), hold=3)
     assert all(gain != 0.0 for gain in result["removal_gain"])
-    tactile = InfantPhysics.tactile
-    monkeypatch.setattr(InfantPhysics, "tactile", lambda self, sticker_on: tactile(self, True))
+    touch = InfantPhysics.touch
+    monkeypatch.setattr(InfantPhysics, "touch", lambda self, sticker_on: touch(self, True))
     result = self_prior_by_distance(model, seeds=[0], distances_mm=(0, 12), hold=3)
     assert result["removal_gain"] == [0.0, 0.0]
 
@@ -205,7 +205,7 @@ def test_the_imagination_probe_reads_the_decoded_sticker_where_the_hand_left_it(
 
     def decode(state):
         shape = (len(state.h), *env.observation_spec()["tactile"].shape)
-        return torch.full(shape, drawn), torch.zeros(len(state.h), 3)
+        return {"tactile": torch.full(shape, drawn)}, torch.zeros(len(state.h), 3)
 
     monkeypatch.setattr(world, "decode", decode)
     result = sticker_in_imagination(model, seeds=[0, 1], distance_mm=15.0, steps=5, samples=2)

@@ -25,6 +25,7 @@ from conftest import ToyCost, debug_agent
 
 from selfprior_mj import tasks
 from selfprior_mj.config import Config, apply_overrides, debug
+from selfprior_mj.config.presets import INFANT_BABBLING_BIAS
 from selfprior_mj.policy import load_agent
 from selfprior_mj.serialise import write_npz
 from selfprior_mj.training import Episode, Replay, SelfPriorAgent, extend, loop, train
@@ -55,15 +56,30 @@ def _differing(a: Path, b: Path) -> list[str]:
 # -- collected episodes and replay -------------------------------------------------------------
 
 
-def test_an_agent_for_a_body_with_several_patches_says_it_takes_one() -> None:
-    """The encoder reads one skin patch; a body with several is refused by name, not with a
-    KeyError from deep inside."""
-    from selfprior_mj.training import SelfPriorAgent
-
-    config = apply_overrides(debug(), ["training.task=sticker_reach_infant"])
+def test_an_agent_trains_on_a_body_with_several_patches_each_kept_under_its_name(
+    tmp_path,
+) -> None:
+    """The whole infant's five patches reach the encoder, the replay and the episode files
+    under their observation names, and the trained agent loads and acts."""
+    config = apply_overrides(
+        debug(),
+        [
+            "training.task=sticker_reach_infant",
+            "training.babbling_bias=" + ",".join(map(str, INFANT_BABBLING_BIAS)),
+            "training.episodes=4",
+        ],
+    )
     env = tasks.load("sticker_reach_infant")
-    with pytest.raises(ValueError, match="one skin patch.*tactile_torso"):
-        SelfPriorAgent(config, env.observation_spec(), env.action_spec())
+    patches = [name for name in env.observation_spec() if name != "proprioception"]
+    assert len(patches) == 5
+    run = train(config, tmp_path / "run", progress=False)
+    saved = Episode.load(max((run / "episodes").glob("*.npz")))
+    assert list(saved.skin) == patches
+    assert all(saved.skin[p].shape[1:] == env.observation_spec()[p].shape for p in patches)
+    agent = load_agent(run)
+    assert agent.model.world_model.patches == tuple(patches)
+    action = agent.act(env.reset())
+    assert action.shape == (10,) and np.abs(action).max() <= 1.0
 
 
 def test_environments_of_a_run_resumed_late_get_valid_seeds() -> None:
@@ -186,7 +202,7 @@ def test_replay_sequences_stay_inside_episodes_and_keep_the_pairing() -> None:
         marks = np.arange(T, dtype=np.float32) + 100 * k  # step index, per episode
         replay.add(
             Episode(
-                tactile=np.zeros((T, 80, 30), np.uint8),
+                skin={"tactile": np.zeros((T, 80, 30), np.uint8)},
                 proprioception=np.stack([marks] * 3, 1),
                 prev_action=np.stack([marks - 1] * 3, 1) * (marks > 100 * k)[:, None],
                 sticker=bool(k % 2),

@@ -250,11 +250,15 @@ def test_acting_and_observe_share_one_filter_step(monkeypatch) -> None:
     actions = torch.rand(2, 3, 3) * 2 - 1
     first = torch.tensor([[True, False, False]] * 2)
     with torch.no_grad():
-        embedding = agent.world_model.encoder(tactile, agent.normalise(proprio))
+        embedding = agent.world_model.encoder({"tactile": tactile}, agent.normalise(proprio))
         posterior, _ = rssm.observe(embedding, actions, first)
     assert len(calls) == 3
     _, state = agent.step(
-        agent.initial_state(2), actions[:, 0], tactile[:, 0], proprio[:, 0], first[:, 0]
+        agent.initial_state(2),
+        actions[:, 0],
+        {"tactile": tactile[:, 0]},
+        proprio[:, 0],
+        first[:, 0],
     )
     assert len(calls) == 4
     torch.testing.assert_close(state.mean, posterior.mean[:, 0])

@@ -38,9 +38,10 @@ __all__ = ["ExpectedFreeEnergy", "LearnedCost", "PreferredPrior"]
 class PreferredPrior(Protocol):
     """A fixed preferred distribution over observations (the extrinsic term)."""
 
-    def log_prob(self, tactile: Tensor, proprioception: Tensor) -> Tensor:
-        """Log-density of decoded observations: ``tactile (..., U, V)``, normalised
-        ``proprioception (..., n)`` -> ``(...)``."""
+    def log_prob(self, skin: Mapping[str, Tensor], proprioception: Tensor) -> Tensor:
+        """Log-density of decoded observations: a skin (each patch ``(..., U, V)`` under its
+        observation name, ``tactile`` on the bodies with one), normalised ``proprioception
+        (..., n)`` -> ``(...)``."""
         ...
 
 
@@ -128,8 +129,8 @@ class ExpectedFreeEnergy:
         if config.self_prior > 0:
             terms["self_prior"] = -self.self_prior_log_prob(state)
         if config.extrinsic > 0:
-            tactile, proprioception = self.world_model.decoder(embedding)
-            terms["extrinsic"] = -self.preferred_prior.log_prob(tactile, proprioception)
+            skin, proprioception = self.world_model.decoder(embedding)
+            terms["extrinsic"] = -self.preferred_prior.log_prob(skin, proprioception)
         if config.information_gain > 0:
             mean, std = rssm.posterior(state.h, embedding)
             terms["information_gain"] = -rssm.kl(LatentState(state.h, state.s, mean, std), state)

@@ -6,6 +6,18 @@ layers of 32, ELU) to 64 features. The two are summed element-wise into the 64-d
 :math:`o_t`. Decoders invert each: a ConvTranspose2d stack mirroring the CNN (kernels 2, 4, 4, 4)
 and an MLP.
 
+A body with several skin patches (``sticker_reach_infant``) observes one taxel grid per patch,
+keyed by the patch's name (``tactile`` on the bodies with one). Each patch has its own CNN of
+Table 3's layers, and the patches' embeddings are summed with the proprioception's, as the paper
+sums its two modalities; each has its own decoder. The skin travels as a mapping from patch name
+to taxels (a *skin*: ``{"tactile": (..., 80, 30)}`` on the paper's body), and each patch's
+modules are named by their role and the patch's name after ``tactile`` (:func:`module_name`), so
+the one-patch bodies keep the networks, the initial weights and the checkpoints they had.
+
+Grids of other sizes than 80 x 30 are tiled (:func:`tiling`): each side is zero-padded (taxels
+that never touch, at the far end) to the nearest size the stride-2 stack covers exactly, and the
+decoder's image, of that size, is cut back or edge-padded to the patch's.
+
 Proprioception enters the networks normalised to [-1, 1] by the joint ranges
 (:func:`normalise_proprioception`): radians and metres differ by two orders of magnitude. This is
 the one place the conversion is made.
@@ -18,18 +30,79 @@ Note:
 from __future__ import annotations
 
 import itertools
+from collections.abc import Mapping
 
 import torch
 from torch import Tensor, nn
 
 from selfprior_mj.config import EncoderConfig
 
-__all__ = ["ConvTranspose2d", "Decoder", "Encoder", "normalise_proprioception"]
+__all__ = [
+    "ConvTranspose2d",
+    "Decoder",
+    "Encoder",
+    "Skin",
+    "module_name",
+    "normalise_proprioception",
+    "tiling",
+]
+
+Skin = Mapping[str, Tensor]
+"""One taxel grid ``(..., U, V)`` in [0, 1] per skin patch, keyed by the patch's observation
+name (``tactile``, ``tactile_torso``, ...)."""
+
+_STRIDE = 2
 
 
 def normalise_proprioception(q: Tensor, low: Tensor, high: Tensor) -> Tensor:
     """Joint positions (rad, m) -> [-1, 1] by the joint ranges."""
     return 2.0 * (q - low) / (high - low) - 1.0
+
+
+def module_name(role: str, patch: str) -> str:
+    """A patch's module: its role followed by the patch's name after ``tactile``.
+
+    >>> module_name("tactile_out", "tactile"), module_name("tactile_out", "tactile_torso")
+    ('tactile_out', 'tactile_out_torso')
+    """
+    if not patch.startswith("tactile"):
+        raise ValueError(f"a skin patch's observation is named tactile...; got {patch!r}")
+    return role + patch.removeprefix("tactile")
+
+
+def tiling(shape: tuple[int, int], kernels: tuple[int, ...]) -> tuple[int, int]:
+    """The CNN's output cells ``(n_u, n_v)`` for a patch of ``shape`` taxels: per side the
+    ``n >= 1`` whose exactly covered input, ``(n - 1) 2 + k`` taken back through the layers
+    (the decoder's output from ``n`` cells), is nearest the side (the larger on a tie).
+
+    >>> tiling((80, 30), (4, 4, 4, 2)), tiling((45, 15), (4, 4, 4, 2))
+    ((4, 1), (2, 1))
+    """
+
+    def cells(side: int) -> int:
+        n = 1
+        while abs(_covered(n + 1, kernels) - side) <= abs(_covered(n, kernels) - side):
+            n += 1
+        return n
+
+    return cells(shape[0]), cells(shape[1])
+
+
+def _covered(cells: int, kernels: tuple[int, ...]) -> int:
+    """The input side that ``cells`` output cells of the stride-2 stack cover exactly (and the
+    side the mirrored deconvolutions make of them)."""
+    for k in reversed(kernels):
+        cells = (cells - 1) * _STRIDE + k
+    return cells
+
+
+def _patch_shapes(patches: Mapping[str, tuple[int, int]] | tuple[int, int]) -> dict:
+    """``{name: (U, V)}``; a bare shape is the one patch ``tactile``."""
+    if isinstance(patches, tuple):
+        return {"tactile": patches}
+    if not patches:
+        raise ValueError("the encoder needs at least one skin patch")
+    return {name: tuple(shape) for name, shape in patches.items()}
 
 
 def _mlp(sizes: list[int], activation: type[nn.Module] = nn.ELU) -> nn.Sequential:
@@ -42,47 +115,78 @@ def _mlp(sizes: list[int], activation: type[nn.Module] = nn.ELU) -> nn.Sequentia
 
 
 class Encoder(nn.Module):
-    """Observation -> 64-d embedding (tactile CNN + proprioception MLP, summed).
+    """Observation -> 64-d embedding (a CNN per skin patch + proprioception MLP, summed).
 
     Arguments:
         config: Layer sizes.
-        tactile_shape: Taxels ``(along, across)``.
+        patches: Taxels ``(along, across)`` per patch name; a bare ``(along, across)`` is the
+            one patch ``tactile``.
         n_joints: Size of proprioception.
 
     Example:
-        >>> encoder = Encoder(EncoderConfig(), (80, 30), 3)
-        >>> encoder(torch.zeros(5, 80, 30), torch.zeros(5, 3)).shape
+        >>> encoder = Encoder(EncoderConfig(), {"tactile": (80, 30)}, 3)
+        >>> encoder({"tactile": torch.zeros(5, 80, 30)}, torch.zeros(5, 3)).shape
         torch.Size([5, 64])
     """
 
     def __init__(
-        self, config: EncoderConfig, tactile_shape: tuple[int, int], n_joints: int
+        self,
+        config: EncoderConfig,
+        patches: Mapping[str, tuple[int, int]] | tuple[int, int],
+        n_joints: int,
     ) -> None:
         super().__init__()
-        layers: list[nn.Module] = []
-        channels = (1, *config.channels)
-        for c_in, c_out, k in zip(channels[:-1], channels[1:], config.kernels, strict=True):
-            layers += [nn.Conv2d(c_in, c_out, k, stride=2), nn.ELU()]
-        self.tactile = nn.Sequential(*layers, nn.Flatten())
-        with torch.no_grad():
-            flat = self.tactile(torch.zeros(1, 1, *tactile_shape)).shape[1]
-        self.tactile_out = (
-            nn.Identity() if flat == config.embedding else nn.Linear(flat, config.embedding)
-        )
+        self.patches = _patch_shapes(patches)
+        self._padding: dict[str, tuple[int, int]] = {}
+        for patch, shape in self.patches.items():
+            layers: list[nn.Module] = []
+            channels = (1, *config.channels)
+            for c_in, c_out, k in zip(channels[:-1], channels[1:], config.kernels, strict=True):
+                layers += [nn.Conv2d(c_in, c_out, k, stride=2), nn.ELU()]
+            cnn = nn.Sequential(*layers, nn.Flatten())
+            self.add_module(module_name("tactile", patch), cnn)
+            cells = tiling(shape, config.kernels)
+            self._padding[patch] = tuple(
+                max(_covered(n, config.kernels) - side, 0)
+                for n, side in zip(cells, shape, strict=True)
+            )
+            padded = (shape[0] + self._padding[patch][0], shape[1] + self._padding[patch][1])
+            with torch.no_grad():
+                flat = cnn(torch.zeros(1, 1, *padded)).shape[1]
+            self.add_module(
+                module_name("tactile_out", patch),
+                nn.Identity() if flat == config.embedding else nn.Linear(flat, config.embedding),
+            )
         self.proprioception = _mlp(
             [n_joints] + [config.mlp_hidden] * config.mlp_layers + [config.embedding]
         )
         self.size = config.embedding
 
-    def embed_touch(self, tactile: Tensor) -> Tensor:
-        """The tactile CNN's embedding alone: ``(..., U, V)`` -> ``(..., E)``."""
+    def embed_patch(self, patch: str, tactile: Tensor) -> Tensor:
+        """One patch's CNN embedding: ``(..., U, V)`` -> ``(..., E)``."""
         batch = tactile.shape[:-2]
         image = tactile.reshape(-1, 1, *tactile.shape[-2:])
-        return self.tactile_out(self.tactile(image)).reshape(*batch, self.size)
+        pad_u, pad_v = self._padding[patch]
+        if pad_u or pad_v:
+            image = nn.functional.pad(image, (0, pad_v, 0, pad_u))
+        cnn = getattr(self, module_name("tactile", patch))
+        out = getattr(self, module_name("tactile_out", patch))
+        return out(cnn(image)).reshape(*batch, self.size)
 
-    def forward(self, tactile: Tensor, proprioception: Tensor) -> Tensor:
-        """``tactile (..., U, V)`` in [0, 1], normalised ``proprioception (..., n)`` -> ``(..., E)``."""
-        return self.embed_touch(tactile) + self.proprioception(proprioception)
+    def embed_touch(self, skin: Skin) -> Tensor:
+        """The skin's embedding alone, the patches' CNN embeddings summed: ``(..., E)``."""
+        missing = sorted(set(self.patches) - set(skin))
+        if missing:
+            raise KeyError(
+                f"the skin lacks the patch(es) {missing}; the encoder has {list(self.patches)}"
+            )
+        embeddings = [self.embed_patch(patch, skin[patch]) for patch in self.patches]
+        return embeddings[0] if len(embeddings) == 1 else torch.stack(embeddings).sum(0)
+
+    def forward(self, skin: Skin, proprioception: Tensor) -> Tensor:
+        """A skin (each patch ``(..., U, V)`` in [0, 1]) and normalised ``proprioception
+        (..., n)`` -> ``(..., E)``."""
+        return self.embed_touch(skin) + self.proprioception(proprioception)
 
 
 class ConvTranspose2d(nn.ConvTranspose2d):
@@ -121,64 +225,88 @@ class ConvTranspose2d(nn.ConvTranspose2d):
 
 
 class Decoder(nn.Module):
-    """Embedding -> tactile image (logits-free mean in [0, 1] via sigmoid) and proprioception.
+    """Embedding -> the means of the likelihood's Gaussians: a skin (one image per patch) and
+    the proprioception.
 
-    With ``config.tactile_given_pose`` the tactile image is decoded from the embedding and the
+    With ``config.tactile_given_pose`` each patch's image is decoded from the embedding and the
     decoded proprioception (its gradient stopped, so the tactile loss does not bend the pose's
     decoder): an MLP of the encoder's proprioception sizes maps the pose into the
     deconvolution's seed, where it is summed with the embedding's projection.
 
     Example:
         >>> config = EncoderConfig(tactile_given_pose=True)
-        >>> tactile, pose = Decoder(config, (80, 30), 3)(torch.zeros(5, 64))
-        >>> tactile.shape, pose.shape
+        >>> skin, pose = Decoder(config, {"tactile": (80, 30)}, 3)(torch.zeros(5, 64))
+        >>> skin["tactile"].shape, pose.shape
         (torch.Size([5, 80, 30]), torch.Size([5, 3]))
     """
 
     def __init__(
-        self, config: EncoderConfig, tactile_shape: tuple[int, int], n_joints: int
+        self,
+        config: EncoderConfig,
+        patches: Mapping[str, tuple[int, int]] | tuple[int, int],
+        n_joints: int,
     ) -> None:
         super().__init__()
-        self.tactile_shape = tactile_shape
+        self.patches = _patch_shapes(patches)
+        self._seeds: dict[str, tuple[int, int, int]] = {}
         # Mirror of the encoder: channels reversed, kernels reversed, stride 2.
-        self.seed_shape = (config.channels[-1], 4, 1)
-        seed = config.channels[-1] * 4 * 1
-        self.tactile_in = nn.Linear(config.embedding, seed)
-        layers: list[nn.Module] = []
         channels = (*reversed(config.channels), 1)
         kernels = tuple(reversed(config.kernels))
-        for i, (c_in, c_out, k) in enumerate(
-            zip(channels[:-1], channels[1:], kernels, strict=True)
-        ):
-            layers.append(ConvTranspose2d(c_in, c_out, k, stride=2))
-            if i < len(kernels) - 1:
-                layers.append(nn.ELU())
-        self.tactile = nn.Sequential(*layers)
+        for patch, shape in self.patches.items():
+            self._seeds[patch] = (config.channels[-1], *tiling(shape, config.kernels))
+            seed = self._seeds[patch][0] * self._seeds[patch][1] * self._seeds[patch][2]
+            self.add_module(module_name("tactile_in", patch), nn.Linear(config.embedding, seed))
+            layers: list[nn.Module] = []
+            for i, (c_in, c_out, k) in enumerate(
+                zip(channels[:-1], channels[1:], kernels, strict=True)
+            ):
+                layers.append(ConvTranspose2d(c_in, c_out, k, stride=2))
+                if i < len(kernels) - 1:
+                    layers.append(nn.ELU())
+            self.add_module(module_name("tactile", patch), nn.Sequential(*layers))
         self.proprioception = _mlp(
             [config.embedding] + [config.mlp_hidden] * config.mlp_layers + [n_joints]
         )
-        self.pose_in = (
-            _mlp([n_joints] + [config.mlp_hidden] * config.mlp_layers + [seed])
-            if config.tactile_given_pose
-            else None
-        )
+        for patch in self.patches:  # after the proprioception's, as on one patch
+            self.add_module(
+                module_name("pose_in", patch),
+                _mlp(
+                    [n_joints] + [config.mlp_hidden] * config.mlp_layers + [self._seed_size(patch)]
+                )
+                if config.tactile_given_pose
+                else None,
+            )
 
-    def forward(self, embedding: Tensor) -> tuple[Tensor, Tensor]:
-        """``(..., E)`` -> tactile logits ``(..., U, V)`` and proprioception ``(..., n)``."""
+    def _seed_size(self, patch: str) -> int:
+        c, u, v = self._seeds[patch]
+        return c * u * v
+
+    def decode_patch(self, patch: str, embedding: Tensor, proprioception: Tensor) -> Tensor:
+        """One patch's image ``(..., U, V)`` from the embedding (and the decoded pose)."""
         batch = embedding.shape[:-1]
-        proprioception = self.proprioception(embedding)
-        x = self.tactile_in(embedding)
-        if self.pose_in is not None:
-            x = x + self.pose_in(proprioception.detach())
-        x = x.reshape(-1, *self.seed_shape)
-        image = self.tactile(x)[:, 0]
-        along, across = self.tactile_shape
+        x = getattr(self, module_name("tactile_in", patch))(embedding)
+        pose_in = getattr(self, module_name("pose_in", patch))
+        if pose_in is not None:
+            x = x + pose_in(proprioception.detach())
+        x = x.reshape(-1, *self._seeds[patch])
+        image = getattr(self, module_name("tactile", patch))(x)[:, 0]
+        along, across = self.patches[patch]
         pad_u, pad_v = along - image.shape[-2], across - image.shape[-1]
-        if pad_u or pad_v:
+        if pad_u > 0 or pad_v > 0:
+            pad_u, pad_v = max(pad_u, 0), max(pad_v, 0)
             image = nn.functional.pad(
                 image[:, None],
                 (pad_v // 2, pad_v - pad_v // 2, pad_u // 2, pad_u - pad_u // 2),
                 mode="replicate",
             )[:, 0]
         image = image[..., :along, :across]
-        return image.reshape(*batch, along, across), proprioception
+        return image.reshape(*batch, along, across)
+
+    def forward(self, embedding: Tensor) -> tuple[dict[str, Tensor], Tensor]:
+        """``(..., E)`` -> the decoded skin (each patch ``(..., U, V)``) and proprioception
+        ``(..., n)``."""
+        proprioception = self.proprioception(embedding)
+        skin = {
+            patch: self.decode_patch(patch, embedding, proprioception) for patch in self.patches
+        }
+        return skin, proprioception

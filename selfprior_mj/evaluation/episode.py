@@ -48,9 +48,12 @@ class EpisodeTrace:
         efe: The policy's expected free energy after it acted on observation ``t``, ``total``
             and per term, each ``(T + 1,)`` (NaN at the last observation, which no action
             follows); empty for policies that do not score EFE (the random baseline).
-        tactile: ``(T + 1, along, across)`` uint8 frames (``round(255 * touch)``), or ``None``.
+        tactile: ``(T + 1, along, across)`` uint8 frames (``round(255 * touch)``) of the
+            sticker's patch, or ``None``.
         touching: ``(T + 1,)`` whether the hand touches the skin (any taxel it presses), or
             ``None`` for traces saved before it was recorded.
+        patch: The skin patch the sticker is put on (and ``tactile`` is of), by its
+            observation name; ``None`` for traces saved before it was recorded.
     """
 
     seed: int
@@ -64,6 +67,7 @@ class EpisodeTrace:
     efe: dict[str, np.ndarray] = field(default_factory=dict)
     tactile: np.ndarray | None = None
     touching: np.ndarray | None = None
+    patch: str | None = None
 
     @property
     def steps(self) -> int:
@@ -234,14 +238,21 @@ def run_episode(
         distance.append(info["hand_to_sticker_distance"])
         on_grid.append(info["hand_on_grid"])
         touching.append(info["hand_touching"])
-        if record_tactile:
-            tactile.append(np.rint(255 * time_step.observation["tactile"]).astype(np.uint8))
+        if record_tactile:  # every patch, until the sticker's patch is known
+            tactile.append(
+                {
+                    name: np.rint(255 * frame).astype(np.uint8)
+                    for name, frame in time_step.observation.items()
+                    if name != "proprioception"
+                }
+            )
         if time_step.last():
             break
         action = policy(time_step)
         if efe_of is not None:
             scores.append(dict(efe_of()))
         time_step = env.step(action)
+    patch = env.physics.sticker_patch  # where the caregiver put it (the first patch if nowhere)
     names = dict.fromkeys(name for score in scores for name in score)
     efe = {
         name: np.asarray([*(score.get(name, math.nan) for score in scores), math.nan])
@@ -257,8 +268,9 @@ def run_episode(
         distance=np.asarray(distance, dtype=float),
         on_grid=np.asarray(on_grid, dtype=bool),
         efe=efe,
-        tactile=np.stack(tactile) if record_tactile else None,
+        tactile=np.stack([skin[patch] for skin in tactile]) if record_tactile else None,
         touching=np.asarray(touching, dtype=bool),
+        patch=patch,
     )
 
 

@@ -184,8 +184,9 @@ def decoded_sticker(
             continue
         mask = _sticker_taxels(env.physics)
         if mask.any():
-            tactile, _ = model.world_model.decode(state)
-            values.append(float(tactile[0].cpu().numpy()[mask].mean()))
+            skin, _ = model.world_model.decode(state)
+            decoded = skin[env.physics.sticker_patch][0].cpu().numpy()
+            values.append(float(decoded[mask].mean()))
     return {
         "intensity": float(np.median(values)) if values else float("nan"),
         "frames": len(values),
@@ -208,8 +209,7 @@ class _Held:
     def without_sticker(self, model: SelfPriorAgent) -> LatentState:
         """The posterior had the held frame been felt without the sticker (the same pose, the
         skin's frame with the sticker off), filtered from the same state and action."""
-        clean = self.env.physics.tactile(sticker_on=False).astype(np.float32)
-        frame = dict(self.observation, tactile=clean)
+        frame = dict(self.observation, **self.env.physics.touch(sticker_on=False))
         return model.step_one(self.before, self.prev_action, frame, False)[1]
 
 
@@ -328,17 +328,28 @@ def _step_joints(physics, action: np.ndarray) -> None:
 
 
 def _sticker_taxels(physics) -> np.ndarray:
-    """The taxels the sticker lights and the hand does not press (the truth there is 1)."""
-    return (physics.tactile(sticker_on=True) > 0.99) & (physics.tactile(sticker_on=False) < 0.01)
+    """The taxels of the sticker's patch (:attr:`~selfprior_mj.body.InfantPhysics.sticker_patch`)
+    that the sticker lights and no hand presses (the truth there is 1)."""
+    patch = physics.sticker_patch
+    return (physics.touch(sticker_on=True)[patch] > 0.99) & (
+        physics.touch(sticker_on=False)[patch] < 0.01
+    )
 
 
-def _imagined_sticker(model, state, actions, taxels: np.ndarray, samples: int) -> float:
-    """Mean decoded touch on ``taxels`` after imagining ``actions`` from ``state``."""
+def _decoded_sticker(model, state: LatentState, patch: str, taxels: np.ndarray) -> float:
+    """Mean decoded touch of ``state`` on ``taxels`` of ``patch`` (over the state's batch)."""
+    skin, _ = model.world_model.decode(state)
+    decoded = skin[patch]
+    return float(decoded[:, torch.as_tensor(taxels, device=decoded.device)].mean())
+
+
+def _imagined_sticker(model, state, actions, patch: str, taxels: np.ndarray, samples: int):
+    """Mean decoded touch on ``taxels`` of ``patch`` after imagining ``actions`` from
+    ``state``."""
     imagined = _imagine_open_loop(model, state, actions, samples)
     last = imagined.states
     last = LatentState(last.h[-1], last.s[-1], last.mean[-1], last.std[-1])
-    tactile, _ = model.world_model.decode(last)
-    return float(tactile[:, torch.as_tensor(taxels, device=tactile.device)].mean())
+    return _decoded_sticker(model, last, patch, taxels)
 
 
 @torch.no_grad()
@@ -378,8 +389,8 @@ def sticker_in_imagination(
         taxels = _sticker_taxels(physics)
         if not taxels.any():
             continue
-        tactile, _ = model.world_model.decode(state)
-        posterior = float(tactile[0][torch.as_tensor(taxels, device=tactile.device)].mean())
+        patch = physics.sticker_patch
+        posterior = _decoded_sticker(model, state, patch, taxels)
         far = (*(physics.sticker_position() + away * (distance_mm + 30) / 1000), 0.0)
         start, plan = physics.joint_positions(), []
         for _ in range(moves):
@@ -397,9 +408,9 @@ def sticker_in_imagination(
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(EVAL_SEED_BASE + k)
             still = _imagined_sticker(
-                model, state, [np.zeros(len(joints))] * steps, taxels, samples
+                model, state, [np.zeros(len(joints))] * steps, patch, taxels, samples
             )
-            moved = _imagined_sticker(model, state, plan, moved_taxels, samples)
+            moved = _imagined_sticker(model, state, plan, patch, moved_taxels, samples)
         rows.append((posterior, still, moved, 1000 * moved_to))
     columns = np.array(rows).reshape(-1, 4)
     median = [float(np.median(c)) if len(c) else math.nan for c in columns.T]
@@ -413,16 +424,14 @@ def sticker_in_imagination(
 
 
 def _filter(
-    model: SelfPriorAgent, tactile: np.ndarray, proprioception: np.ndarray, actions: np.ndarray
+    model: SelfPriorAgent, observations: list[dict[str, np.ndarray]], actions: np.ndarray
 ) -> tuple[np.ndarray, list[LatentState]]:
     """Posterior states and EFE totals of one observed episode (``actions[t]`` followed
     observation ``t``)."""
     posterior = _Posterior(model)
     totals, states = [], []
-    for t in range(len(tactile)):
-        state = posterior.observe(
-            {"tactile": tactile[t], "proprioception": proprioception[t]}, t == 0
-        )
+    for t, observation in enumerate(observations):
+        state = posterior.observe(observation, t == 0)
         totals.append(float(model.efe(state)[0][0]))
         states.append(state)
         if t < len(actions):
@@ -482,19 +491,18 @@ def efe_of_scripted_reach(
         env = evaluation_env(task, k, attach_step, episode_length)
         act = scripted_reach(env, k, travel)
         time_step = env.reset()
-        tactile, erased, proprio, actions, attached = [], [], [], [], []
+        observed, erased, actions, attached = [], [], [], []
         while True:
-            tactile.append(time_step.observation["tactile"])
-            erased.append(env.physics.tactile(sticker_on=False))
-            proprio.append(time_step.observation["proprioception"])
+            observed.append(dict(time_step.observation))
+            erased.append(dict(time_step.observation, **env.physics.touch(sticker_on=False)))
             attached.append(env.task.sticker_attached)
             if time_step.last():
                 break
             actions.append(act(time_step))
             time_step = env.step(actions[-1])
         attached_ = np.asarray(attached)
-        seen, states = _filter(model, np.stack(tactile), np.stack(proprio), np.stack(actions))
-        never, _ = _filter(model, np.stack(erased), np.stack(proprio), np.stack(actions))
+        seen, states = _filter(model, observed, np.stack(actions))
+        never, _ = _filter(model, erased, np.stack(actions))
         gone = np.flatnonzero(~attached_ & (np.arange(len(attached_)) > attach_step))
         removal = int(gone[0]) if len(gone) else None
         after = slice(removal, removal + after_steps) if removal is not None else slice(0, 0)

@@ -97,16 +97,7 @@ def train_actor_offline(
     records = [evaluate(0)]
     for done in tqdm(range(1, updates + 1), desc="actor offline", disable=not progress):
         batch = replay.sample(t.batch, t.length, rng)
-        with torch.no_grad():
-            wm = agent.world_model
-            embedded = wm.encoder(
-                torch.as_tensor(batch["tactile"]),
-                agent.normalise(torch.as_tensor(batch["proprioception"])),
-            )
-            posterior, _ = wm.rssm.observe(
-                embedded, torch.as_tensor(batch["prev_action"]), torch.as_tensor(batch["is_first"])
-            )
-        agent.learn_behaviour(posterior.flatten(), rng)
+        agent.learn_behaviour(agent.posterior_states(batch).flatten(), rng)
         if (eval_every and done % eval_every == 0) or done == updates:
             records.append(evaluate(done))
     return records

@@ -137,6 +137,7 @@ def _trace_record(episode: Any) -> dict:
         "reach_distance": trace.reach_distance,
         "efe_terms": list(trace.efe),
         "tactile": trace.tactile is not None,
+        "patch": trace.patch,
         "metrics": episode.metrics,
     }
 
@@ -169,6 +170,7 @@ def load_trial_evaluation(spec: GridSpec, seed: int) -> tuple[str, list, dict]:
                 efe={term: data[_key(i, f"efe_{term}")] for term in record["efe_terms"]},
                 tactile=data[_key(i, "tactile")] if record["tactile"] else None,
                 touching=data.get(_key(i, "touching")),
+                patch=record.get("patch"),
             )
             metrics = episode_metrics(
                 trace, spec.protocol.reach_window, spec.protocol.quick_window

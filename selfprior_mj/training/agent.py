@@ -46,7 +46,7 @@ from torch import Tensor, nn
 from selfprior_mj.actor_critic import Actor, Utility, lambda_returns
 from selfprior_mj.config import Config
 from selfprior_mj.efe import ExpectedFreeEnergy, LearnedCost, PreferredPrior, learned_cost_for
-from selfprior_mj.encoder import normalise_proprioception
+from selfprior_mj.encoder import Skin, normalise_proprioception
 from selfprior_mj.self_prior import SelfPrior
 from selfprior_mj.world_model import Imagination, LatentState, WorldModel, imagine
 
@@ -78,7 +78,8 @@ class SelfPriorAgent(nn.Module):
 
     Arguments:
         config: The run's configuration.
-        observation_spec: The task's observation spec (``proprioception``, ``tactile``).
+        observation_spec: The task's observation spec: ``proprioception`` and one taxel grid
+            per skin patch (``tactile`` on the bodies with one).
         action_spec: The task's bounded action spec.
         preferred_prior: A fixed preferred distribution (used when ``efe.extrinsic > 0``).
         learned_cost: A :class:`~selfprior_mj.efe.LearnedCost` (an ``nn.Module``) to learn and
@@ -97,13 +98,11 @@ class SelfPriorAgent(nn.Module):
     ) -> None:
         super().__init__()
         self.config = config
-        patches = [key for key in observation_spec if key != "proprioception"]
-        if patches != ["tactile"]:
-            raise ValueError(
-                f"the agent's encoder takes one skin patch, observed as 'tactile'; "
-                f"{config.training.task!r} has the patches {patches}"
-            )
-        tactile_shape = tuple(observation_spec["tactile"].shape)
+        patches = {
+            key: tuple(spec.shape)
+            for key, spec in observation_spec.items()
+            if key != "proprioception"
+        }
         proprio = observation_spec["proprioception"]
         self.n_actions = int(action_spec.shape[0])
         self.register_buffer(
@@ -113,7 +112,7 @@ class SelfPriorAgent(nn.Module):
             "proprio_high", torch.tensor(np.array(proprio.maximum), dtype=torch.float32)
         )
         self.world_model = WorldModel(
-            config.encoder, config.rssm, tactile_shape, proprio.shape[0], self.n_actions
+            config.encoder, config.rssm, patches, proprio.shape[0], self.n_actions
         )
         self.self_prior = SelfPrior(config.self_prior, config.encoder.embedding)
         ac = config.actor_critic
@@ -209,14 +208,15 @@ class SelfPriorAgent(nn.Module):
         self,
         state: LatentState,
         prev_action: Tensor,
-        tactile: Tensor,
+        skin: Skin,
         proprioception: Tensor,
         is_first: Tensor,
         deterministic: bool = False,
     ) -> tuple[Tensor, LatentState]:
         """Filters one observation per environment (``RSSM.filter_step``) and returns the
-        actions of :math:`q(a|s)` and the new posterior state."""
-        embedding = self.world_model.encoder(tactile, self.normalise(proprioception))
+        actions of :math:`q(a|s)` and the new posterior state. ``skin`` holds each patch's
+        taxels ``(N, U, V)`` under its observation name."""
+        embedding = self.world_model.encoder(skin, self.normalise(proprioception))
         posterior, _ = self.world_model.rssm.filter_step(
             state, prev_action, embedding, is_first, deterministic
         )
@@ -236,7 +236,10 @@ class SelfPriorAgent(nn.Module):
         return self.step(
             state,
             prev_action,
-            torch.as_tensor(observation["tactile"], device=device)[None],
+            {
+                patch: torch.as_tensor(observation[patch], device=device)[None]
+                for patch in self.world_model.patches
+            },
             torch.as_tensor(observation["proprioception"], device=device)[None],
             torch.tensor([bool(first)], device=device),
             deterministic,
@@ -268,7 +271,7 @@ class SelfPriorAgent(nn.Module):
         nothing: the imagination starts the actor-critic trains from."""
         data = self._batch_tensors(batch)
         wm = self.world_model
-        embeddings = wm.encoder(data["tactile"], data["proprioception"])
+        embeddings = wm.embed(data)
         posterior, _ = wm.rssm.observe(embeddings, data["prev_action"], data["is_first"])
         return posterior
 
@@ -285,7 +288,10 @@ class SelfPriorAgent(nn.Module):
     def _batch_tensors(self, batch: dict[str, np.ndarray]) -> dict[str, Tensor]:
         device = self.proprio_low.device
         return {
-            "tactile": torch.as_tensor(batch["tactile"], device=device),
+            **{
+                patch: torch.as_tensor(batch[patch], device=device)
+                for patch in self.world_model.patches
+            },
             "proprioception": self.normalise(
                 torch.as_tensor(batch["proprioception"], device=device)
             ),

@@ -108,22 +108,25 @@ def collect(
     prev_action = torch.zeros(n, n_actions, device=device)
     is_first = torch.ones(n, dtype=torch.bool, device=device)
     learned_cost = agent.learned_cost
+    patches = agent.world_model.patches
     record = {
-        k: [[] for _ in range(n)] for k in ("tactile", "proprio", "prev_action", "cost_target")
+        k: [[] for _ in range(n)] for k in (*patches, "proprio", "prev_action", "cost_target")
     }
     diagnostics = [
         {"on_grid": 0, "height": 0.0, "distance": [], "removed_at": None} for _ in range(n)
     ]
     length = 0
     while True:
-        tactile = torch.as_tensor(
-            np.stack([s.observation["tactile"] for s in steps]), device=device
-        )
+        skin = {
+            patch: torch.as_tensor(np.stack([s.observation[patch] for s in steps]), device=device)
+            for patch in patches
+        }
         proprio = torch.as_tensor(
             np.stack([s.observation["proprioception"] for s in steps]), device=device
         )
         for i, (env, s) in enumerate(zip(envs, steps, strict=True)):
-            record["tactile"][i].append(Episode.quantise(s.observation["tactile"]))
+            for patch in patches:
+                record[patch][i].append(Episode.quantise(s.observation[patch]))
             record["proprio"][i].append(s.observation["proprioception"])
             record["prev_action"][i].append(prev_action[i].cpu().numpy().copy())
             info = env.task.info(env.physics)
@@ -136,7 +139,7 @@ def collect(
                 diagnostics[i]["distance"].append(distance)
         if steps[0].last():
             break
-        policy_action, state = agent.step(state, prev_action, tactile, proprio, is_first)
+        policy_action, state = agent.step(state, prev_action, skin, proprio, is_first)
         policy_action = policy_action.cpu()
         actions = []
         for i, (plan, s) in enumerate(zip(plans, steps, strict=True)):
@@ -160,10 +163,10 @@ def collect(
         is_first = torch.zeros(n, dtype=torch.bool, device=device)
     episodes = []
     for i, plan in enumerate(plans):
-        frames = len(record["tactile"][i])
+        frames = len(record["proprio"][i])
         episodes.append(
             Episode(
-                tactile=np.stack(record["tactile"][i]),
+                skin={patch: np.stack(record[patch][i]) for patch in patches},
                 proprioception=np.stack(record["proprio"][i]).astype(np.float32),
                 prev_action=np.stack(record["prev_action"][i]).astype(np.float32),
                 sticker=plan.attach_step is not None,

@@ -4,7 +4,8 @@ Each stored step ``t`` holds the observation :math:`o_t` and the action that led
 :math:`a_{t-1}` (``prev_action``; zero at ``t = 0``, where ``is_first`` is set), so that a sampled
 sequence pairs every observation with the action before it, as the RSSM consumes them. Sequences
 never cross an episode boundary. Touch is stored as uint8 (the height law's intensities are
-multiples of 0.05, stored to within 0.002).
+multiples of 0.05, stored to within 0.002), one array per skin patch under the patch's
+observation name (``tactile`` on the bodies with one), in episode files and in sampled batches.
 
 Each episode carries its kind: ``sticker`` (whether the caregiver attached one) and ``policy``
 (``random`` or ``agent``): data-collection facts, as in the paper's replay grouping, not
@@ -16,6 +17,7 @@ sampled batches carry when every sequence has one.
 from __future__ import annotations
 
 import collections
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -31,9 +33,13 @@ _COST_TARGET_NAMES = ("cost_target", "privileged")
 
 @dataclass
 class Episode:
-    """One episode of ``T + 1`` observations."""
+    """One episode of ``T + 1`` observations.
 
-    tactile: np.ndarray  # (T + 1, U, V) uint8
+    ``skin`` holds each patch's touch ``(T + 1, U, V)`` as uint8 under its observation name; a
+    bare array is the one patch ``tactile``.
+    """
+
+    skin: Mapping[str, np.ndarray]
     proprioception: np.ndarray  # (T + 1, n) float32, raw units (rad, m)
     prev_action: np.ndarray  # (T + 1, A) float32; row 0 is zeros
     sticker: bool
@@ -41,17 +47,22 @@ class Episode:
     cost_target: np.ndarray | None = None  # (T + 1,) float32: the learned cost's target
 
     def __post_init__(self) -> None:
-        n = len(self.tactile)
-        if len(self.proprioception) != n or len(self.prev_action) != n:
+        if isinstance(self.skin, np.ndarray):
+            self.skin = {"tactile": self.skin}
+        self.skin = dict(self.skin)
+        n = len(self.proprioception)
+        lengths = {patch: len(frames) for patch, frames in self.skin.items()}
+        if not self.skin or len(self.prev_action) != n or set(lengths.values()) != {n}:
             raise ValueError(
-                f"episode arrays disagree in length: tactile {len(self.tactile)}, "
-                f"proprioception {len(self.proprioception)}, prev_action {len(self.prev_action)}"
+                f"episode arrays disagree in length: skin {lengths}, "
+                f"proprioception {n}, prev_action {len(self.prev_action)}"
             )
-        if self.tactile.dtype != np.uint8:
-            raise ValueError("episode tactile must be uint8 (use Episode.quantise)")
+        wrong = [patch for patch, frames in self.skin.items() if frames.dtype != np.uint8]
+        if wrong:
+            raise ValueError(f"episode touch must be uint8 (use Episode.quantise): {wrong}")
 
     def __len__(self) -> int:
-        return len(self.tactile)
+        return len(self.proprioception)
 
     @staticmethod
     def quantise(tactile: np.ndarray) -> np.ndarray:
@@ -59,7 +70,7 @@ class Episode:
 
     def save(self, path: str | Path) -> None:
         arrays = {
-            "tactile": self.tactile,
+            **self.skin,
             "proprioception": self.proprioception,
             "prev_action": self.prev_action,
             "sticker": np.array(self.sticker),
@@ -77,7 +88,7 @@ class Episode:
         with np.load(path) as data:
             target = next((data[k] for k in _COST_TARGET_NAMES if k in data.files), None)
             return cls(
-                tactile=data["tactile"],
+                skin={k: data[k] for k in data.files if k.startswith("tactile")},
                 proprioception=data["proprioception"],
                 prev_action=data["prev_action"],
                 sticker=bool(data["sticker"]),
@@ -116,16 +127,20 @@ class Replay:
         """``batch`` sequences of ``length`` steps, each from an episode drawn uniformly from the
         replay (the paper says no more), then uniform over start steps, with each sequence's
         episode kind: ``sticker`` and ``random`` (collected by babbling rather than by the
-        policy), and ``cost_target`` ``(B, L)`` when every sequence's episode has one."""
+        policy), and ``cost_target`` ``(B, L)`` when every sequence's episode has one; touch in
+        [0, 1] under each patch's name."""
         usable = [e for e in self.episodes if len(e) >= length]
         if not usable:
             raise ValueError(f"no episode in replay has {length} steps")
         picked = [usable[i] for i in rng.integers(len(usable), size=batch)]
-        tactile, proprio, action, first, sticker, random, target = [], [], [], [], [], [], []
+        patches = list(picked[0].skin)
+        skin: dict[str, list[np.ndarray]] = {patch: [] for patch in patches}
+        proprio, action, first, sticker, random, target = [], [], [], [], [], []
         for episode in picked:
             start = int(rng.integers(len(episode) - length + 1))
             window = slice(start, start + length)
-            tactile.append(episode.tactile[window])
+            for patch in patches:
+                skin[patch].append(episode.skin[patch][window])
             proprio.append(episode.proprioception[window])
             action.append(episode.prev_action[window])
             is_first = np.zeros(length, dtype=bool)
@@ -136,7 +151,10 @@ class Replay:
             if episode.cost_target is not None:
                 target.append(episode.cost_target[window])
         out = {
-            "tactile": np.stack(tactile).astype(np.float32) / 255.0,
+            **{
+                patch: np.stack(frames).astype(np.float32) / 255.0
+                for patch, frames in skin.items()
+            },
             "proprioception": np.stack(proprio),
             "prev_action": np.stack(action),
             "is_first": np.stack(first),

@@ -8,8 +8,8 @@ r"""The RSSM of §3.2 (Eq. 13) and Appendix A.2.2, trained by Eq. 20
   one-hot groups with straight-through samples (DreamerV3's, ``RSSMConfig.latent``).
 - Likelihood :math:`p_\phi(o_t | h_t, s_t)`: a linear layer maps :math:`[h_t, s_t]` to the
   embedded observation :math:`\hat o_t`, which the decoders turn into tactile and proprioceptive
-  means: Gaussians of standard deviation ``tactile_std`` for each taxel and ``proprioception_std``
-  for the normalised joint positions.
+  means: Gaussians of standard deviation ``tactile_std`` for each taxel (of every skin patch) and
+  ``proprioception_std`` for the normalised joint positions.
 
 Pairing: the action fed with observation :math:`o_t` is :math:`a_{t-1}`, the action that led to
 it (replay stores it that way; zero at an episode's first step, where the state also restarts).
@@ -29,7 +29,7 @@ from torch import Tensor, nn
 from torch.distributions import Normal, kl_divergence
 
 from selfprior_mj.config import EncoderConfig, RSSMConfig
-from selfprior_mj.encoder import Decoder, Encoder
+from selfprior_mj.encoder import Decoder, Encoder, Skin
 
 __all__ = ["RSSM", "LatentState", "WorldModel"]
 
@@ -242,25 +242,49 @@ def free_nats(kl: Tensor, nats: float, over: str) -> Tensor:
 
 
 class WorldModel(nn.Module):
-    """Encoder, RSSM and decoders, with the loss of Eq. 20."""
+    """Encoder, RSSM and decoders, with the loss of Eq. 20.
+
+    Arguments:
+        encoder_config: The embedding's layers.
+        rssm_config: The RSSM's sizes and loss.
+        patches: Taxels ``(along, across)`` per skin patch (the observation's names); a bare
+            ``(along, across)`` is the one patch ``tactile``.
+        n_joints: Size of proprioception.
+        n_actions: Size of an action.
+    """
 
     def __init__(
         self,
         encoder_config: EncoderConfig,
         rssm_config: RSSMConfig,
-        tactile_shape: tuple[int, int],
+        patches: dict[str, tuple[int, int]] | tuple[int, int],
         n_joints: int,
         n_actions: int,
     ) -> None:
         super().__init__()
-        self.encoder = Encoder(encoder_config, tactile_shape, n_joints)
-        self.decoder = Decoder(encoder_config, tactile_shape, n_joints)
+        self.encoder = Encoder(encoder_config, patches, n_joints)
+        self.decoder = Decoder(encoder_config, patches, n_joints)
         self.rssm = RSSM(rssm_config, encoder_config.embedding, n_actions)
         self.config = rssm_config
 
-    def decode(self, state: LatentState) -> tuple[Tensor, Tensor]:
-        """Tactile and (normalised) proprioception means of :math:`p(o | h, s)`."""
+    @property
+    def patches(self) -> tuple[str, ...]:
+        """The skin patches' observation names, in the encoder's order."""
+        return tuple(self.encoder.patches)
+
+    def decode(self, state: LatentState) -> tuple[dict[str, Tensor], Tensor]:
+        """The skin (one image per patch) and (normalised) proprioception means of
+        :math:`p(o | h, s)`."""
         return self.decoder(self.rssm.predicted_embedding(state))
+
+    def embed(self, batch: dict[str, Tensor]) -> Tensor:
+        """The embedded observations :math:`o_t` of a batch holding each patch under its name
+        and the normalised ``proprioception``."""
+        return self.encoder(self.skin(batch), batch["proprioception"])
+
+    def skin(self, batch: dict[str, Tensor]) -> Skin:
+        """A batch's (or an observation's) skin patches."""
+        return {patch: batch[patch] for patch in self.patches}
 
     def self_prior_input(self, state: LatentState, modalities: str) -> Tensor:
         r"""What the self-prior models for a latent state, the same function on posterior
@@ -274,19 +298,24 @@ class WorldModel(nn.Module):
         embedded = self.rssm.predicted_embedding(state)
         if modalities == "touch+proprioception":
             return embedded
-        tactile, proprioception = self.decoder(embedded)
+        skin, proprioception = self.decoder(embedded)
         if modalities == "touch":
-            return self.encoder.embed_touch(tactile)
+            return self.encoder.embed_touch(skin)
         if modalities == "proprioception":
             return self.encoder.proprioception(proprioception)
         raise ValueError(f"unknown self-prior modalities {modalities!r}")
 
     def loss(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, Tensor], LatentState]:
-        """Eq. 20 on a batch; returns the loss, its named terms and the posterior states."""
-        embeddings = self.encoder(batch["tactile"], batch["proprioception"])
+        """Eq. 20 on a batch (each patch under its name, normalised ``proprioception``,
+        ``prev_action``, ``is_first``); returns the loss, its named terms and the posterior
+        states."""
+        embeddings = self.embed(batch)
         posterior, prior = self.rssm.observe(embeddings, batch["prev_action"], batch["is_first"])
-        tactile, proprioception = self.decode(posterior)
-        tactile_nll = _gaussian_nll(tactile, batch["tactile"], self.config.tactile_std, (-2, -1))
+        skin, proprioception = self.decode(posterior)
+        tactile_nll = sum(  # every patch's taxels: one image on the one-patch bodies
+            _gaussian_nll(skin[patch], batch[patch], self.config.tactile_std, (-2, -1))
+            for patch in self.patches
+        )
         proprio_nll = _gaussian_nll(
             proprioception, batch["proprioception"], self.config.proprioception_std, (-1,)
         )
