@@ -112,12 +112,8 @@ def test_the_presets_babbling_rests_the_hand_on_the_skin(name: str) -> None:
 def test_the_whole_infants_babbling_hands_rest_on_the_skin_as_often_as_the_papers() -> None:
     """Under its bias, each babbling hand of the whole infant presses the skin under it at least
     as often as the paper's hand does under the ``cpu`` preset's."""
-    cpu_ = preset("cpu").training
-    infant = dataclasses.replace(
-        cpu_, task="sticker_reach_infant", babbling_bias=INFANT_BABBLING_BIAS
-    )
-    paper_rest = where_the_hand_rests(cpu_, seeds=range(4))
-    infant_rest = where_the_hand_rests(infant, seeds=range(4))
+    paper_rest = where_the_hand_rests(preset("cpu").training, seeds=range(4))
+    infant_rest = where_the_hand_rests(preset("infant").training, seeds=range(4))
     assert len(INFANT_BABBLING_BIAS) == 10
     assert infant_rest.touching_steps >= paper_rest.touching_steps, infant_rest.describe()
 
@@ -139,15 +135,19 @@ def test_the_cpu_preset_is_the_screens_package_n() -> None:
     assert c.rssm.state_size == 480
 
 
-def test_the_arm5_preset_is_cpu_but_for_the_task_and_the_bias() -> None:
-    """``arm5`` changes from ``cpu`` only what its docstring lists: the task and the babbling
-    bias on the joints that lower this arm's hand; the learner and the schedule are the same."""
-    cpu_, arm = preset("cpu"), preset("arm5")
+@pytest.mark.parametrize(
+    ("name", "task"), [("arm5", "sticker_reach_arm5"), ("infant", "sticker_reach_infant")]
+)
+def test_the_other_bodies_presets_are_cpu_but_for_the_task_and_the_bias(name, task) -> None:
+    """``arm5`` and ``infant`` change from ``cpu`` only what their docstrings list: the task and
+    the babbling bias on the joints that lower their hands; the learner and the schedule are the
+    same."""
+    cpu_, other = preset("cpu"), preset(name)
     changed = {
-        name
-        for name in TrainingConfig.__dataclass_fields__
-        if getattr(cpu_.training, name) != getattr(arm.training, name)
+        field
+        for field in TrainingConfig.__dataclass_fields__
+        if getattr(cpu_.training, field) != getattr(other.training, field)
     }
     assert changed == {"task", "babbling_bias"}
-    assert (arm.training.task, arm.training.episodes) == ("sticker_reach_arm5", 1200)
-    assert dataclasses.replace(arm, preset="cpu", training=cpu_.training) == cpu_
+    assert (other.training.task, other.training.episodes) == (task, 1200)
+    assert dataclasses.replace(other, preset="cpu", training=cpu_.training) == cpu_

@@ -3,7 +3,8 @@
 - :mod:`~selfprior_mj.config.schema`: the dataclasses, with a ``Literal`` type for every field
   that takes one of a fixed set of values, checked when a config is built.
 - :mod:`~selfprior_mj.config.presets`: :func:`paper` (Table 3), :func:`cpu` (the default),
-  :func:`arm5` (the 5-joint arm), :func:`debug` and :func:`privileged`, by name in
+  :func:`arm5` (the 5-joint arm), :func:`infant` (the whole infant), :func:`debug` and
+  :func:`privileged`, by name in
   :data:`PRESETS`.
 - :mod:`~selfprior_mj.config.overrides`: ``section.field=value`` overrides
   (:func:`apply_overrides`) and the checks across fields (:func:`validate`).
@@ -18,7 +19,16 @@ from __future__ import annotations
 import typing
 
 from selfprior_mj.config.overrides import apply_overrides, validate
-from selfprior_mj.config.presets import PRESETS, arm5, cpu, debug, paper, preset, privileged
+from selfprior_mj.config.presets import (
+    PRESETS,
+    arm5,
+    cpu,
+    debug,
+    infant,
+    paper,
+    preset,
+    privileged,
+)
 from selfprior_mj.config.schema import (
     ActorCriticConfig,
     ActorGradient,
@@ -61,6 +71,7 @@ __all__ = [
     "choices",
     "cpu",
     "debug",
+    "infant",
     "paper",
     "preset",
     "privileged",

@@ -230,14 +230,33 @@ INFANT_BABBLING_BIAS = (0.2, -0.3, 0.0, 0.3, 0.0) * 2
 each arm's shoulder yaw, pitch, roll, elbow and wrist, the left arm's first. The 5-joint arm's
 downward pitch, with the arm drawn across the body (yaw) and the elbow bent, so that the
 babbling hands rest on the skin at least as often as on the other bodies
-(``probes.babbling.where_the_hand_rests``; tests/test_presets.py, docs/bodies.md). Kept for the
-whole infant's preset, which comes with the agent that takes its several patches."""
+(``probes.babbling.where_the_hand_rests``; tests/test_presets.py, docs/bodies.md)."""
+
+
+def infant() -> Config:
+    """:func:`cpu` on the whole infant (``sticker_reach_infant``: both arms free, 10 joints, five
+    skin patches), changing only what its body needs.
+
+    - ``training.task = "sticker_reach_infant"``; the agent's encoder takes its five patches
+      (a CNN each, ``selfprior_mj.encoder``).
+    - ``training.babbling_bias`` = :data:`INFANT_BABBLING_BIAS`, so that both babbling hands rest
+      on the skin as the paper's hand does under :func:`cpu`'s bias.
+    """
+    base = cpu()
+    return dataclasses.replace(
+        base,
+        preset="infant",
+        training=dataclasses.replace(
+            base.training, task="sticker_reach_infant", babbling_bias=INFANT_BABBLING_BIAS
+        ),
+    )
 
 
 PRESETS: dict[str, Callable[[], Config]] = {
     "paper": paper,
     "cpu": cpu,
     "arm5": arm5,
+    "infant": infant,
     "debug": debug,
     "privileged": privileged,
 }
