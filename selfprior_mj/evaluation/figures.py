@@ -85,7 +85,12 @@ def plot_tactile_strip(
         return _save(fig, path)
     trace = episode.trace
     times = strip_times(episode, frames, result.config.reach_window)
-    along, across = (1e3 * x for x in geometry["grid_size"])
+    size = (
+        geometry["patches"][trace.patch]
+        if trace.patch in geometry.get("patches", {})
+        else geometry
+    )
+    along, across = (1e3 * x for x in size["grid_size"])
     # The hand's centre stays within the workspace margin of the grid: show its whole disk.
     margin = 1e3 * (geometry["workspace_margin"] + geometry["hand_radius"])
     rows = -(-len(times) // columns)

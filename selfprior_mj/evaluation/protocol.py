@@ -486,11 +486,18 @@ class ProtocolResult:
 
 
 def _geometry(env: dm_env.Environment) -> dict:
+    """The body's sizes the figures draw with: each skin patch's ``grid_size`` (m) and
+    ``tactile_shape`` under ``patches``, and on a body with one patch the same two at the top
+    level as well."""
     physics = env.physics
-    grid = physics.tactile_grid
+    patches = {
+        patch.name: {"grid_size": list(patch.grid.size), "tactile_shape": list(patch.grid.shape)}
+        for patch in physics.patches
+    }
+    only = next(iter(patches.values())) if len(patches) == 1 else {}
     return {
-        "grid_size": list(grid.size),
-        "tactile_shape": list(grid.shape),
+        **only,
+        "patches": patches,
         "hand_radius": float(physics.hand_radius),
         "sticker_radius": float(physics.sticker_radius),
         "reach_distance": float(env.task.reach_distance(physics)),
