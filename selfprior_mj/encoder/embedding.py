@@ -254,7 +254,7 @@ class Decoder(nn.Module):
         kernels = tuple(reversed(config.kernels))
         for patch, shape in self.patches.items():
             self._seeds[patch] = (config.channels[-1], *tiling(shape, config.kernels))
-            seed = self._seeds[patch][0] * self._seeds[patch][1] * self._seeds[patch][2]
+            seed = self._seed_size(patch)
             self.add_module(module_name("tactile_in", patch), nn.Linear(config.embedding, seed))
             layers: list[nn.Module] = []
             for i, (c_in, c_out, k) in enumerate(
