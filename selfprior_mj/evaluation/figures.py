@@ -3,8 +3,9 @@ r"""Figures of the continuous experiment's evaluation, styled after the paper's 
 - :func:`plot_tactile_strip`: Fig. 8a, tactile frames at several times after the sticker goes
   on, in grey (black = no touch, white = full touch), with the hand as a red circle and the
   sticker as a blue circle at their grid positions and true radii (the conventions of
-  :class:`selfprior_mj.render.frames.TactilePanel`: ``u`` along the forearm to the right, ``v``
-  across it upwards, the workspace margin drawn in mid-grey around the grid).
+  :class:`selfprior_mj.render.frames.TactilePanel`: ``u`` along the sticker's patch (the
+  forearm on the one-patch bodies) to the right, ``v`` across it upwards, the workspace margin
+  drawn in mid-grey around the grid).
 - :func:`plot_efe`: Fig. 8b, the agent's expected free energy over time, mean +- std over all
   episodes of all runs, aligned at attachment (left) and at removal (right).
 - :func:`plot_removal_times`: when the hand first touched and when it removed the sticker,
@@ -138,7 +139,9 @@ def plot_tactile_strip(
         + (f"removed at t = +{removed}" if removed is not None else "not removed"),
         fontsize=9,
     )
-    fig.supxlabel("along the forearm u (mm)", fontsize=8)
+    patch = (trace.patch or "tactile").removeprefix("tactile").strip("_")
+    surface = patch.replace("_", " ") or "forearm"
+    fig.supxlabel(f"along the {surface} u (mm)", fontsize=8)
     fig.supylabel("across v (mm)", fontsize=8)
     return _save(fig, path)
 
