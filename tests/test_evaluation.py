@@ -27,6 +27,7 @@ from selfprior_mj.evaluation.episode import (
     evaluation_env,
     home_spread_mm,
     rest_groups,
+    run_episode,
 )
 from selfprior_mj.evaluation.protocol import (
     ProtocolConfig,
@@ -113,6 +114,32 @@ def test_a_still_hand_touches_only_a_sticker_that_lands_under_it() -> None:
         assert np.isnan(trace.distance[:ATTACH]).all() and np.isnan(trace.sticker[:ATTACH]).all()
         touched += [episode.seed] if within else []
     assert 0 < len(touched) < len(seeds)  # both outcomes are checked (seed 33 touches)
+
+
+def test_on_the_whole_infant_the_trace_follows_the_nearest_hand_on_the_stickers_patch() -> None:
+    """Two hands, five patches: the trace's hand is the one nearest the sticker where it came
+    closest, in the sticker's patch frame, so its distance there is the task's, and no step has
+    that hand nearer than the task's nearest one; over-the-patch and touch are that hand's."""
+    followed = set()
+    for k in range(6):
+        env = evaluation_env("sticker_reach_infant", k, attach_step=3, episode_length=25)
+        rng = np.random.default_rng(k)
+        trace = run_episode(env, lambda _, rng=rng: rng.uniform(-1, 1, 10), seed=k)
+        physics = env.physics
+        grid = physics.patch(trace.patch).grid
+        assert trace.patch == physics.sticker_patch and trace.hand_name in physics.hands
+        on = trace.attached
+        gap = np.linalg.norm(trace.hand[on] - np.c_[trace.sticker[on], np.zeros(on.sum())], axis=1)
+        closest = int(np.nanargmin(trace.distance))
+        assert gap.min() == pytest.approx(trace.distance[closest], abs=1e-9)
+        assert (gap >= trace.distance[on] - 1e-9).all()
+        assert trace.on_grid.tolist() == [grid.contains(u, v) for u, v, _ in trace.hand]
+        assert trace.touching.tolist() == [
+            grid.touches(p, physics.hand_radius) for p in trace.hand
+        ]
+        assert episode_metrics(trace)["hand"] == trace.hand_name
+        followed.add(trace.hand_name)
+    assert followed == set(physics.hands)  # either hand can be the one followed
 
 
 def test_a_greedy_reacher_touches_when_an_independent_replay_says_and_removes_ten_steps_on() -> (

@@ -40,20 +40,24 @@ class EpisodeTrace:
         seed: Evaluation seed ``k`` (the environment's seed is ``EVAL_SEED_BASE + k``).
         attach_step: When the caregiver attaches the sticker (``None``: never).
         reach_distance: Hand and sticker touch at or below this 3-D centre distance (m).
-        hand: ``(T + 1, 3)`` hand centre ``(u, v, w)`` in grid coordinates (m).
+        hand: ``(T + 1, 3)`` the centre ``(u, v, w)`` of the hand :attr:`hand_name`, in the grid
+            coordinates of the sticker's patch (m).
         sticker: ``(T + 1, 2)`` sticker centre ``(u, v)`` (m), NaN while there is none.
         attached: ``(T + 1,)`` whether a sticker is on the skin.
         distance: ``(T + 1,)`` 3-D hand-sticker distance (m), NaN while there is none.
-        on_grid: ``(T + 1,)`` whether the hand centre is over the grid.
+        on_grid: ``(T + 1,)`` whether that hand's centre is over the sticker's patch.
         efe: The policy's expected free energy after it acted on observation ``t``, ``total``
             and per term, each ``(T + 1,)`` (NaN at the last observation, which no action
             follows); empty for policies that do not score EFE (the random baseline).
         tactile: ``(T + 1, along, across)`` uint8 frames (``round(255 * touch)``) of the
             sticker's patch, or ``None``.
-        touching: ``(T + 1,)`` whether the hand touches the skin (any taxel it presses), or
-            ``None`` for traces saved before it was recorded.
+        touching: ``(T + 1,)`` whether that hand touches the sticker's patch (any taxel it
+            presses), or ``None`` for traces saved before it was recorded.
         patch: The skin patch the sticker is put on (and ``tactile`` is of), by its
             observation name; ``None`` for traces saved before it was recorded.
+        hand_name: The hand the trace follows: on a body with several, the one nearest the
+            sticker where it came closest (the hand that reached, when one did), else the
+            body's first; ``None`` for traces saved before it was recorded.
     """
 
     seed: int
@@ -68,6 +72,7 @@ class EpisodeTrace:
     tactile: np.ndarray | None = None
     touching: np.ndarray | None = None
     patch: str | None = None
+    hand_name: str | None = None
 
     @property
     def steps(self) -> int:
@@ -228,16 +233,18 @@ def run_episode(
     task = env.task
     efe_of = _efe_source(policy)
     time_step = env.reset()
-    hand, sticker, attached, distance, on_grid, touching, tactile = [], [], [], [], [], [], []
+    physics = env.physics
+    pairs = [(hand, patch.name) for hand in physics.hands for patch in physics.patches]
+    sticker, attached, distance, nearest, tactile = [], [], [], [], []
+    hands: list[dict[tuple[str, str], np.ndarray]] = []  # every hand on every patch
     scores: list[dict[str, float]] = []
     while True:
-        info = task.info(env.physics)
-        hand.append(info["hand_position"])
+        info = task.info(physics)
+        hands.append({pair: physics.hand_position(*pair) for pair in pairs})
         sticker.append(info["sticker_position"] or (math.nan, math.nan))
         attached.append(info["sticker_attached"])
         distance.append(info["hand_to_sticker_distance"])
-        on_grid.append(info["hand_on_grid"])
-        touching.append(info["hand_touching"])
+        nearest.append(info["hand_nearest_sticker"])
         if record_tactile:  # every patch, until the sticker's patch is known
             tactile.append(
                 {
@@ -252,7 +259,12 @@ def run_episode(
         if efe_of is not None:
             scores.append(dict(efe_of()))
         time_step = env.step(action)
-    patch = env.physics.sticker_patch  # where the caregiver put it (the first patch if nowhere)
+    patch = physics.sticker_patch  # where the caregiver put it (the first patch if nowhere)
+    distance = np.asarray(distance, dtype=float)
+    closest = np.isfinite(distance)
+    hand_name = nearest[int(np.nanargmin(distance))] if closest.any() else physics.hands[0]
+    hand = np.asarray([step[hand_name, patch] for step in hands], dtype=float)
+    grid = physics.patch(patch).grid
     names = dict.fromkeys(name for score in scores for name in score)
     efe = {
         name: np.asarray([*(score.get(name, math.nan) for score in scores), math.nan])
@@ -262,15 +274,16 @@ def run_episode(
         seed=seed,
         attach_step=task.attach_step,
         reach_distance=task.reach_distance(env.physics),
-        hand=np.asarray(hand, dtype=float),
+        hand=hand,
         sticker=np.asarray(sticker, dtype=float),
         attached=np.asarray(attached, dtype=bool),
-        distance=np.asarray(distance, dtype=float),
-        on_grid=np.asarray(on_grid, dtype=bool),
+        distance=distance,
+        on_grid=np.asarray([grid.contains(u, v) for u, v, _ in hand.tolist()], dtype=bool),
         efe=efe,
         tactile=np.stack([skin[patch] for skin in tactile]) if record_tactile else None,
-        touching=np.asarray(touching, dtype=bool),
+        touching=np.asarray([grid.touches(p, physics.hand_radius) for p in hand], dtype=bool),
         patch=patch,
+        hand_name=hand_name,
     )
 
 

@@ -201,7 +201,8 @@ def episode_metrics(trace: EpisodeTrace, reach_window: int = 400, quick_window: 
     """The per-episode metrics of the protocol (see the module docstring).
 
     Returns ``seed``, ``attach_step``, ``sticker`` (``(u, v)`` in m where it went on, or
-    ``None``), ``reached``, ``time_to_touch``, ``reached_quickly`` (touch within
+    ``None``), ``patch`` (the sticker's) and ``hand`` (the one the trace follows: the hand that
+    reached, when one did), ``reached``, ``time_to_touch``, ``reached_quickly`` (touch within
     ``quick_window`` steps), ``removed``, ``time_to_removal`` (steps after
     attachment or ``None``), ``on_grid`` (fraction of steps ending with the hand over the grid),
     ``start_on_arm`` (whether the hand touched the arm at the first observation showing the
@@ -239,6 +240,8 @@ def episode_metrics(trace: EpisodeTrace, reach_window: int = 400, quick_window: 
         "env_seed": EVAL_SEED_BASE + trace.seed,
         "attach_step": attach,
         "sticker": sticker,
+        "patch": trace.patch,
+        "hand": trace.hand_name,
         "reached": outcome["reached_at"] is not None,
         "time_to_touch": outcome["reached_at"],
         "reached_quickly": (

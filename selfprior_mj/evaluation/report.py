@@ -25,6 +25,8 @@ _CSV_COLUMNS = (
     "attach_step",
     "sticker_u_mm",
     "sticker_v_mm",
+    "patch",
+    "hand",
     "reached",
     "time_to_touch",
     "reached_quickly",

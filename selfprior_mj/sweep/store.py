@@ -138,6 +138,7 @@ def _trace_record(episode: Any) -> dict:
         "efe_terms": list(trace.efe),
         "tactile": trace.tactile is not None,
         "patch": trace.patch,
+        "hand_name": trace.hand_name,
         "metrics": episode.metrics,
     }
 
@@ -171,6 +172,7 @@ def load_trial_evaluation(spec: GridSpec, seed: int) -> tuple[str, list, dict]:
                 tactile=data[_key(i, "tactile")] if record["tactile"] else None,
                 touching=data.get(_key(i, "touching")),
                 patch=record.get("patch"),
+                hand_name=record.get("hand_name"),
             )
             metrics = episode_metrics(
                 trace, spec.protocol.reach_window, spec.protocol.quick_window
