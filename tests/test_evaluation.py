@@ -30,7 +30,9 @@ from selfprior_mj.evaluation.episode import (
     run_episode,
 )
 from selfprior_mj.evaluation.protocol import (
+    Episode,
     ProtocolConfig,
+    ProtocolResult,
     aggregate,
     bootstrap_interval,
     bootstrap_over_runs,
@@ -41,7 +43,7 @@ from selfprior_mj.evaluation.protocol import (
     score,
     wilson_interval,
 )
-from selfprior_mj.evaluation.report import write_outputs
+from selfprior_mj.evaluation.report import table, write_outputs
 from selfprior_mj.policy import agent_policy, babbler_policy, load_agent, random_policy
 from selfprior_mj.render.frames import FrameRenderer, TracePanel
 from selfprior_mj.render.video import record_episode
@@ -250,6 +252,40 @@ def _trace(hand_u_mm: list[float], attach_step: int | None = 1) -> EpisodeTrace:
         distance=distance,
         on_grid=np.ones(len(hand), dtype=bool),
     )
+
+
+def test_a_body_with_several_patches_is_also_reported_by_the_stickers_patch() -> None:
+    """Stickers on two patches: the torso's reached at once, the forearm's never; the per-patch
+    aggregates and the table's extra rows split them, per policy, and a one-patch result has no
+    such rows."""
+    reaching, staying_away = [0, 6, 12, 12, 12, 12], [40] * 6
+
+    def episodes(patch: str, path: list[float], policy: str) -> list[Episode]:
+        trace = dataclasses.replace(_trace(path), patch=patch)
+        metrics = episode_metrics(trace, reach_window=5, quick_window=2)
+        return [Episode(policy, "run" if policy == "agent" else None, trace, metrics)] * 3
+
+    config = ProtocolConfig(seeds=range(3), reach_window=5, quick_window=2)
+    geometry = {"patches": {"tactile_torso": {}, "tactile_left_forearm": {}}}
+    result = ProtocolResult(
+        config,
+        "sticker_reach_infant",
+        ["run"],
+        episodes("tactile_left_forearm", staying_away, "agent")
+        + episodes("tactile_torso", reaching, "agent")
+        + episodes("tactile_torso", staying_away, "babbler"),
+        geometry,
+    )
+    by_patch = result.per_patch()
+    assert list(by_patch) == ["tactile_torso", "tactile_left_forearm"]  # the body's order
+    assert by_patch["tactile_torso"]["reach_rate"]["rate"] == 1.0
+    assert by_patch["tactile_left_forearm"]["reach_rate"]["rate"] == 0.0
+    assert result.per_patch("babbler") == {}  # its stickers all went on one patch
+    rows = table(result).splitlines()
+    assert "| agent, tactile_torso | 3 | 3/3 (100%) |" in "\n".join(rows)
+    assert any(r.startswith("| agent, tactile_left_forearm | 3 | 0/3 (0%)") for r in rows)
+    one_patch = dataclasses.replace(result, episodes=result.of("agent")[3:])
+    assert one_patch.per_patch() == {} and "by the sticker's patch" not in table(one_patch)
 
 
 def test_contact_tells_a_dithering_hand_from_one_that_settles_beside_the_sticker() -> None:

@@ -473,6 +473,27 @@ class ProtocolResult:
             summary[policy] = pooled
         return summary
 
+    def per_patch(self, policy: str = "agent") -> dict:
+        """:func:`aggregate` of ``policy``'s episodes (pooled over runs) by the skin patch the
+        sticker went on, in the body's patch order; empty unless the episodes' stickers went on
+        more than one patch (a body with one patch has nothing to break down)."""
+        c = self.config
+        episodes = self.of(policy)
+        patches = dict.fromkeys(e.metrics.get("patch") for e in episodes)
+        order = list(self.geometry.get("patches", {}))
+        patches = sorted(patches, key=lambda p: order.index(p) if p in order else len(order))
+        if len(patches) < 2:
+            return {}
+        return {
+            patch: aggregate(
+                [e.metrics for e in episodes if e.metrics.get("patch") == patch],
+                c.reach_window,
+                c.confidence,
+                c.bootstrap,
+            )
+            for patch in patches
+        }
+
     def per_run(self, policy: str = "agent") -> dict:
         """:func:`aggregate` for each run of ``policy`` (``agent`` or ``phantom``) on its own."""
         c = self.config

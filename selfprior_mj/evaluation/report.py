@@ -131,14 +131,37 @@ def table(result: ProtocolResult) -> str:
             "phantom": f"all runs, phantom{sampling}",
         }.get(policy, policy)
         rows.append(f"| {name} | {' | '.join(cells)} | {_touch_time(s, c.reach_window)} | | | |")
-    return "\n".join([head, *rows])
+    return "\n".join([head, *rows, *_patch_table(result)])
+
+
+def _patch_table(result: ProtocolResult) -> list[str]:
+    """On a body whose stickers went on several patches: each policy's reach, removal, reach
+    within ``quick_window`` and median time to touch by the sticker's patch (no lines else)."""
+    c = result.config
+    by_policy = {policy: result.per_patch(policy) for policy in POLICIES}
+    by_policy = {policy: rows for policy, rows in by_policy.items() if rows}
+    if not by_policy:
+        return []
+    head = (
+        f"| by the sticker's patch | episodes | reach | removal | reach ≤ {c.quick_window} steps "
+        "| median time to touch |"
+    )
+    lines = ["", head, "|---|---:|---:|---:|---:|---:|"]
+    for policy, patches in by_policy.items():
+        for patch, s in patches.items():
+            lines.append(
+                f"| {policy}, {patch} | {s['reach_rate']['n']} | {_pct(s['reach_rate'])} | "
+                f"{_pct(s['removal_rate'])} | {_pct(s['quick_reach_rate'])} | "
+                f"{_touch_time(s, c.reach_window)} |"
+            )
+    return lines
 
 
 def write_outputs(result: ProtocolResult, out_dir: str | Path) -> dict[str, Path]:
     """Writes the protocol's outputs into ``out_dir`` (created if needed); returns their paths.
 
-    - ``eval.json``: the config, the intervals used, aggregates per policy and per run, and
-      every episode's metrics;
+    - ``eval.json``: the config, the intervals used, aggregates per policy, per run and (on a
+      body with several patches) per sticker patch, and every episode's metrics;
     - ``episodes.csv``: one row per episode per policy;
     - ``table.md``: the per-run table (:func:`table`);
     - ``traces.npz``: the per-step arrays of every episode (``agent_*``, ``sampled_*``,
@@ -169,6 +192,7 @@ def write_outputs(result: ProtocolResult, out_dir: str | Path) -> dict[str, Path
         "aggregates": result.summary(),
         "per_run": result.per_run(),
         "per_run_phantom": result.per_run("phantom"),
+        "per_patch": {policy: result.per_patch(policy) for policy in POLICIES},
         "episodes": [{"policy": e.policy, "run": e.run, **e.metrics} for e in result.episodes],
         "files": {key: path.name for key, path in paths.items()},
     }
