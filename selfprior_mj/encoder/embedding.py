@@ -9,12 +9,13 @@ and an MLP.
 A body with several skin patches (``sticker_reach_infant``) observes one taxel grid per patch,
 keyed by the patch's name (``tactile`` on the bodies with one). Each patch has its own CNN of
 Table 3's layers, and the patches' embeddings are summed with the proprioception's, as the paper
-sums its two modalities; each has its own decoder. (Same-shaped patches could share one network,
-but the sum would then need a projection per patch to tell them apart, and the sharing bought
-neither speed nor fit: ``docs/experiments.md``, "one network per patch".) The skin travels as a mapping from patch name
-to taxels (a *skin*: ``{"tactile": (..., 80, 30)}`` on the paper's body), and each patch's
-modules are named by their role and the patch's name after ``tactile`` (:func:`module_name`), so
-the one-patch bodies keep the networks, the initial weights and the checkpoints they had.
+sums its two modalities; each has its own decoder. (Same-shaped patches could share one
+network, but the sum would then need a projection per patch to tell them apart, and the sharing
+bought neither speed nor fit: ``docs/experiments.md``, "one network per patch".) The skin
+travels as a mapping from patch name to taxels (a *skin*: ``{"tactile": (..., 80, 30)}`` on the
+paper's body), and each patch's modules are named by their role and the patch's name after
+``tactile`` (:func:`module_name`), so the one-patch bodies keep the networks, the initial
+weights and the checkpoints they had.
 
 Grids of other sizes than 80 x 30 are tiled (:func:`tiling`): each side is zero-padded (taxels
 that never touch, at the far end) to the nearest size the stride-2 stack covers exactly, and the

@@ -261,8 +261,8 @@ def run_episode(
         time_step = env.step(action)
     patch = physics.sticker_patch  # where the caregiver put it (the first patch if nowhere)
     distance = np.asarray(distance, dtype=float)
-    closest = np.isfinite(distance)
-    hand_name = nearest[int(np.nanargmin(distance))] if closest.any() else physics.hands[0]
+    on = np.isfinite(distance)  # the steps with a sticker on
+    hand_name = nearest[int(np.nanargmin(distance))] if on.any() else physics.hands[0]
     hand = np.asarray([step[hand_name, patch] for step in hands], dtype=float)
     grid = physics.patch(patch).grid
     names = dict.fromkeys(name for score in scores for name in score)
@@ -273,7 +273,7 @@ def run_episode(
     return EpisodeTrace(
         seed=seed,
         attach_step=task.attach_step,
-        reach_distance=task.reach_distance(env.physics),
+        reach_distance=task.reach_distance(physics),
         hand=hand,
         sticker=np.asarray(sticker, dtype=float),
         attached=np.asarray(attached, dtype=bool),
