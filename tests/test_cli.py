@@ -141,6 +141,9 @@ def test_actor_offline_trains_only_the_actor_and_utility(tmp_path, capsys) -> No
     assert all(torch.equal(again.world_model.state_dict()[k], v) for k, v in frozen.items())
     assert main(["actor-offline", str(run), "--updates", "1", "--seeds", "1", "--quiet"]) == 0
     assert "after      1 updates: reach" in capsys.readouterr().out
+    # sampled actions move the hand elsewhere than the same fresh actor's mean
+    sampled = train_actor_offline(run, 1, seeds=[0], deterministic=False, progress=False)
+    assert sampled[0]["closest_mm"] != records[0]["closest_mm"]
     assert main(["actor-offline", str(run), "--set", "rssm.lr=1", "--quiet"]) == 2
     assert "only actor_critic" in capsys.readouterr().err
 

@@ -31,6 +31,7 @@ def actor_offline(args: argparse.Namespace) -> int:
         overrides=args.set,
         eval_every=args.eval_every,
         seeds=range(args.seeds),
+        deterministic=not args.stochastic,
         progress=not args.quiet,
         report=report,
     )
@@ -51,6 +52,9 @@ def add_actor_offline_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--keep-actor", action="store_true", help="continue the run's actor and utility"
+    )
+    parser.add_argument(
+        "--stochastic", action="store_true", help="evaluate sampled actions (default: mean)"
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     add_threads(parser)

@@ -42,6 +42,7 @@ def train_actor_offline(
     eval_every: int = 0,
     seeds: Sequence[int] = range(8),
     seed: int = 0,
+    deterministic: bool = True,
     progress: bool = True,
     report: Callable[[dict], None] | None = None,
 ) -> list[dict]:
@@ -51,6 +52,8 @@ def train_actor_offline(
         fresh: Start from a new actor and utility (else the run's own).
         overrides: ``actor_critic.*`` and ``efe.action_entropy`` overrides, as for train.py.
         eval_every: Evaluate every this many updates (0: only before and after).
+        deterministic: Evaluate the actor's mean action (else its sampled actions, seeded by
+            the evaluation seed, as ``selfprior-mj evaluate --stochastic``).
         report: Called with each evaluation's record as soon as it is measured (the CLI prints
             it, so a long run shows its evaluations as it goes).
 
@@ -70,24 +73,31 @@ def train_actor_offline(
     agent.config = config
     agent.efe.config = config.efe
     ac, t = config.actor_critic, config.training
+    torch.manual_seed(seed)  # before the fresh networks: the same seed gives the same probe
     if fresh:
         features = agent.actor.net[0].in_features
         agent.actor = Actor(features, agent.n_actions, ac.hidden, ac.layers)
         agent.utility = Utility(features, ac.hidden, ac.layers)
         agent.utility_target = copy.deepcopy(agent.utility).requires_grad_(False)
         agent.return_scale.fill_(1.0)
-    agent.optimisers["actor"] = torch.optim.AdamW(agent.actor.parameters(), lr=ac.lr)
-    agent.optimisers["utility"] = torch.optim.AdamW(agent.utility.parameters(), lr=ac.utility_lr)
+        agent.optimisers["actor"] = torch.optim.AdamW(agent.actor.parameters(), lr=ac.lr)
+        agent.optimisers["utility"] = torch.optim.AdamW(
+            agent.utility.parameters(), lr=ac.utility_lr
+        )
+    else:  # the run's own optimisers go on, at the (possibly overridden) learning rates
+        for name, lr in (("actor", ac.lr), ("utility", ac.utility_lr)):
+            for group in agent.optimisers[name].param_groups:
+                group["lr"] = lr
     if t.threads:
         torch.set_num_threads(t.threads)
     replay = Replay(t.replay_episodes)
     for path in sorted(Path(run_dir, "episodes").glob("*.npz"))[-t.replay_episodes :]:
         replay.add(Episode.load(path))
     rng = np.random.default_rng(seed)
-    torch.manual_seed(seed)
 
     def evaluate(done: int) -> dict:
-        result = headline(score(agent_policy(agent), ProtocolConfig(task=t.task, seeds=seeds)))
+        protocol = ProtocolConfig(task=t.task, seeds=tuple(seeds), deterministic=deterministic)
+        result = headline(score(agent_policy(agent, deterministic), protocol))
         agent.train()
         record = {"updates": done, **result}
         if report is not None:
