@@ -4,7 +4,9 @@ A diagnostic that separates the actor-critic from everything else: the world mod
 self-prior (or the run's learned cost) and the replay stay as the run left them; only the actor
 and the utility learn, on imagination from the replay's posterior states, exactly as in
 ``SelfPriorAgent.update`` step 3-4. Evaluated on the reaching protocol's seeds as it goes.
-Nothing is written to the run directory.
+Nothing is written to the run directory. The frozen models never learn from what the actor
+now does, so whatever the actor learns to exploit in them stays uncorrected: judge a setting
+against a control continued with the run's own settings, never against the run's actor alone.
 
     selfprior-mj actor-offline runs/privileged-v4 --updates 1000 --eval-every 500 \\
         --set actor_critic.lr=3e-4
