@@ -109,15 +109,6 @@ def test_bad_options_exit_2_with_a_message_and_write_nothing(tmp_path) -> None:
     assert not out.exists()
 
 
-def test_probes_on_a_body_with_two_hands_are_refused_before_any_training(tmp_path, capsys) -> None:
-    from selfprior_mj.cli import main
-
-    run = tmp_path / "infant"
-    assert main(["train", "--preset", "infant", "--run-dir", str(run), "--probes"]) == 2
-    assert "one hand and one skin patch" in capsys.readouterr().err
-    assert not run.exists()
-
-
 def test_actor_offline_trains_only_the_actor_and_utility(tmp_path, capsys) -> None:
     """``selfprior-mj actor-offline``: the run's frozen models are untouched, the run directory
     unchanged, and overrides outside the behaviour learner are refused."""

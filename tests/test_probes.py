@@ -138,6 +138,95 @@ def test_the_scripted_reacher_removes_every_evaluation_sticker_quickly() -> None
         scripted_reach(tasks.load("sticker_reach"), 0, "hover")
 
 
+def test_on_the_whole_infant_the_scripted_reacher_removes_the_sticker_with_either_hand() -> None:
+    """The probes' reacher on a body with two arms: the hand nearest the sticker reaches, moved
+    by its own arm's lattice and, where the sticker's patch rides on the other arm, by that
+    arm's; on the first evaluation seeds the sticker lies on both forearms and the torso, both
+    hands reach, and every sticker comes off within 40 steps of attachment."""
+    from selfprior_mj.probes.scripted import scripted_reach
+
+    config = ProtocolConfig(
+        task="sticker_reach_infant",
+        seeds=range(4),
+        episode_length=150,
+        baselines=False,
+        phantom=False,
+    )
+    for travel in ("lifted", "skin"):
+        result = run_protocol(
+            {travel: lambda env, k, travel=travel: scripted_reach(env, k, travel)},
+            config,
+            progress=False,
+        )
+        episodes = result.of("agent")
+        removal = [e.metrics["time_to_removal"] for e in episodes]
+        assert all(t is not None and t <= 40 for t in removal), (travel, removal)
+        assert {e.metrics["hand"] for e in episodes} == {"left_hand", "right_hand"}
+        assert len({e.metrics["patch"] for e in episodes}) >= 3
+
+
+def test_the_lattice_moves_the_reaching_arm_and_the_arm_that_carries_the_sticker() -> None:
+    from selfprior_mj.probes.scripted import lattice_step_towards, reaching_hand
+
+    env = tasks.load("sticker_reach_infant", seed=0)
+    env.reset()
+    physics = env.physics
+    for patch in ("tactile_torso", "tactile_left_forearm"):
+        env.task.attach_sticker(physics, patch=patch)
+        hand = reaching_hand(env)
+        assert hand == env.task.hand_nearest_sticker(physics)
+        allowed = set(physics.joints_moving(hand)) | set(physics.joints_moving(patch))
+        before = physics.joint_positions()
+        action = lattice_step_towards(env, (*physics.sticker_position(), 0.0))
+        assert set(np.flatnonzero(action)) <= allowed and np.abs(action).sum() > 0
+        np.testing.assert_array_equal(physics.joint_positions(), before)  # the pose is left
+    assert list(physics.joints_moving("tactile_torso")) == []
+    with pytest.raises(ValueError, match="no hand or skin patch"):
+        physics.joints_moving("tactile_nose")
+
+
+def test_the_distance_probe_holds_the_reaching_hand_on_the_whole_infant() -> None:
+    """On evaluation seed 0 the sticker is on the left forearm and the right hand reaches it,
+    both arms moving: the hand is held pressed where asked on the sticker's patch."""
+    debug = preset("debug")
+    config = dataclasses.replace(
+        debug, training=dataclasses.replace(debug.training, task="sticker_reach_infant")
+    )
+    env = tasks.load("sticker_reach_infant")
+    model = SelfPriorAgent(config, env.observation_spec(), env.action_spec())
+    result = self_prior_by_distance(
+        model, "sticker_reach_infant", seeds=[0], distances_mm=(0, 6), hold=3
+    )
+    assert result["episodes"] == [1, 1]
+    np.testing.assert_allclose(result["held_at_mm"], [0, 6], atol=1.6)
+    assert np.isfinite(result["log_prob"]).all() and np.isfinite(result["approach_mm"]).all()
+
+
+def test_frame_types_on_the_whole_infant_read_any_hand_and_the_stickers_patch() -> None:
+    """Babbling as the infant preset babbles, with a sticker on an upper arm halfway: a hand on
+    any patch makes a touch frame, and each such frame lights that skin; the sticker's types
+    read the sticker's patch."""
+    from selfprior_mj.babbling import UniformBabbling
+
+    env = tasks.load("sticker_reach_infant", seed=0)
+    babble = UniformBabbling(env.action_spec(), 0, preset("infant").training.babbling_bias)
+    time_step, types = env.reset(), []
+    for t in range(200):
+        if t == 100:
+            env.task.attach_sticker(env.physics, patch="tactile_right_upper_arm")
+        types.append(_frame_type(env))
+        if types[-1] == "clean/touch":
+            assert any(frame.max() > 0 for frame in env.physics.touch(sticker_on=False).values())
+        if types[-1] == "sticker/hidden":
+            on, off = env.physics.touch(True), env.physics.touch(False)
+            np.testing.assert_array_equal(
+                on["tactile_right_upper_arm"], off["tactile_right_upper_arm"]
+            )
+        time_step = env.step(babble(time_step))
+    assert "clean/touch" in types[:100] and set(types[100:]) <= set(FRAME_TYPES[2:])
+    assert "sticker/touch_elsewhere" in types[100:]
+
+
 def test_the_scripted_reach_diagnostic_scores_every_phase() -> None:
     from selfprior_mj.probes.diagnostics import efe_of_scripted_reach
 

@@ -195,6 +195,13 @@ class InfantPhysics(dm_mujoco.Physics):
         self._hand_xpos = {
             name: raw.geom_xpos[i] for name, i in zip(self.hands, hand_ids, strict=True)
         }
+        self._joints_moving = {
+            name: self._joints_above(model, int(model.geom_bodyid[i]))
+            for name, i in zip(self.hands, hand_ids, strict=True)
+        } | {
+            patch.name: self._joints_above(model, int(model.site_bodyid[patch.site_id]))
+            for patch in self.patches
+        }
         self._patch_index = {patch.name: i for i, patch in enumerate(self.patches)}
         self._pressable = {
             hand: [i for i, patch in enumerate(self.patches) if h in patch.hands]
@@ -264,6 +271,38 @@ class InfantPhysics(dm_mujoco.Physics):
         if hand not in self._hand_xpos:
             raise ValueError(f"no hand {hand!r}; the body's hands: {list(self.hands)}")
         return hand
+
+    def _joints_above(self, model: mujoco.MjModel, body: int) -> np.ndarray:
+        """Indices (in :attr:`controlled_joints` order) of the controlled joints on the chain
+        from the world down to ``body``: the joints that move it."""
+        chain = set()
+        while body > 0:
+            chain.add(body)
+            body = int(model.body_parentid[body])
+        return np.array(
+            [
+                i
+                for i, name in enumerate(self.controlled_joints.names)
+                if int(model.joint(name).bodyid[0]) in chain
+            ],
+            dtype=int,
+        )
+
+    def joints_moving(self, part: str | None = None) -> np.ndarray:
+        """Indices, in :attr:`controlled_joints` order, of the controlled joints that move
+        ``part``, a hand or a skin patch (default: the body's only hand): the joints on the chain
+        from the world down to it. A one-armed body's hand: every controlled joint; its fixed
+        forearm's patch: none; on the whole infant, a hand or a patch of an arm: that arm's
+        five."""
+        if part is None:
+            part = self._hand(None)
+        try:
+            return self._joints_moving[part].copy()
+        except KeyError:
+            raise ValueError(
+                f"no hand or skin patch {part!r}; the body's hands: {list(self.hands)}, "
+                f"patches: {list(self._patch_index)}"
+            ) from None
 
     # -- kinematics -------------------------------------------------------------------------
 

@@ -120,19 +120,6 @@ def stage_report(stages: dict[str, float], machine: str) -> str:
     return "\n".join(lines)
 
 
-def _check_probes_body(task: str) -> None:
-    """The research probes hold, slide or script one hand over one patch: refused, before any
-    training, on a body with more."""
-    from selfprior_mj import tasks
-
-    physics = tasks.load(task).physics
-    if len(physics.patches) > 1 or len(physics.hands) > 1:
-        raise ValueError(
-            f"--probes needs a body with one hand and one skin patch; {task} has "
-            f"{len(physics.hands)} hands and {len(physics.patches)} patches (train without --probes)"
-        )
-
-
 def train(args: argparse.Namespace) -> int:
     """Trains (or resumes) a run, evaluates it, and renders its video."""
     from selfprior_mj import config as configs
@@ -163,8 +150,6 @@ def train(args: argparse.Namespace) -> int:
             run_dir = args.run_dir or Path("runs") / f"{config.preset}-seed{args.seed}"
             if RunDir(run_dir).root.exists():
                 raise FileExistsError(f"{run_dir} exists; pass --resume {run_dir} or --run-dir")
-        if args.probes:
-            _check_probes_body(config.training.task)
     except (ValueError, FileNotFoundError, FileExistsError) as err:
         return _error(str(err))
 

@@ -35,7 +35,12 @@ import torch
 
 from selfprior_mj.babbling import UniformBabbling
 from selfprior_mj.evaluation.episode import EVAL_SEED_BASE, evaluation_env
-from selfprior_mj.probes.scripted import lattice_step_towards, scripted_reach
+from selfprior_mj.probes.scripted import (
+    lattice_step_towards,
+    on_the_skin,
+    reaching_hand,
+    scripted_reach,
+)
 from selfprior_mj.training.agent import SelfPriorAgent
 from selfprior_mj.world_model import Imagination, LatentState, imagine, open_loop
 
@@ -78,13 +83,20 @@ class _Posterior:
 
 
 def _frame_type(env) -> str:
+    """The frame's type of :data:`FRAME_TYPES`: a hand touches when it presses the skin under it
+    within its grid (any hand, on any patch); the sticker is hidden when its patch feels the same
+    with it and without it."""
     task, physics = env.task, env.physics
-    u, v, height = physics.hand_position()
-    grid = physics.tactile_grid
-    hand_touch = height < grid.touch_range and grid.contains(u, v)
+    hand_touch = any(
+        w < patch.grid.touch_range and patch.grid.contains(u, v)
+        for patch, (u, v, w) in physics.hands_on_skin()
+    )
     if not task.sticker_attached:
         return "clean/touch" if hand_touch else "clean/no_touch"
-    if np.array_equal(physics.tactile(sticker_on=True), physics.tactile(sticker_on=False)):
+    patch = physics.sticker_patch
+    if np.array_equal(
+        physics.touch(sticker_on=True)[patch], physics.touch(sticker_on=False)[patch]
+    ):
         return "sticker/hidden"
     distance = task.hand_to_sticker_distance(physics)
     if not math.isnan(distance) and distance <= task.reach_distance(physics):
@@ -196,12 +208,13 @@ def decoded_sticker(
 @dataclass
 class _Held:
     """Where :func:`_hold_near_sticker` stopped: the env, the posterior after the held frame,
-    the unit vector from the sticker outwards, and what filtered that frame (the state and
-    action before it, the frame itself)."""
+    the unit vector from the sticker outwards, the hand held there, and what filtered that frame
+    (the state and action before it, the frame itself)."""
 
     env: object
     state: LatentState
     away: np.ndarray
+    hand: str
     before: LatentState
     prev_action: torch.Tensor
     observation: dict
@@ -217,9 +230,11 @@ def _hold_near_sticker(
     model: SelfPriorAgent, task: str, k: int, distance_mm: float, hold: int, max_steps: int
 ) -> _Held | None:
     """Evaluation seed ``k`` with the sticker on at step 5 (removal off, so the hand may stay in
-    reach): a scripted hand (:func:`~selfprior_mj.probes.scripted.lattice_step_towards`)
-    slides on the skin to the point ``distance_mm`` from the sticker's centre on the line
-    towards where the hand was, and the model filters every frame. Returns the
+    reach): the hand nearest the sticker then (:func:`~selfprior_mj.probes.scripted.reaching_hand`)
+    slides on the skin of the sticker's patch, by the scripted lattice
+    (:func:`~selfprior_mj.probes.scripted.lattice_step_towards`), to the point ``distance_mm``
+    from the sticker's centre on the line towards where the hand was, and the model filters
+    every frame. Returns the
     :class:`_Held` at the ``hold``-th frame within 1.5 mm of the point, or ``None`` if the hand
     never got there in ``max_steps``."""
     env = evaluation_env(task, k, attach_step=5, episode_length=max_steps)
@@ -227,22 +242,25 @@ def _hold_near_sticker(
     physics = env.physics
     time_step = env.reset()
     posterior = _Posterior(model)
-    target, away, held = None, None, 0
+    target, away, hand, held = None, None, None, 0
     while not time_step.last():
         before, prev_action = posterior.state, posterior._prev_action
         state = posterior.observe(time_step.observation, time_step.first())
         if env.task.sticker_attached and target is None:
+            hand, patch = reaching_hand(env), physics.sticker_patch
             sticker = physics.sticker_position()
-            away = physics.hand_position()[:2] - sticker
+            away = physics.hand_position(hand, patch)[:2] - sticker
             away = away / max(float(np.linalg.norm(away)), 1e-9)
             target = (*(sticker + away * distance_mm / 1000), 0.0)
         if target is not None:
-            u, v, w = physics.hand_position()
+            u, v, w = physics.hand_position(hand, patch)
             held += math.hypot(u - target[0], v - target[1]) < 1.5e-3 and w < 1e-3
             if held == hold:
-                return _Held(env, state, away, before, prev_action, time_step.observation)
+                return _Held(env, state, away, hand, before, prev_action, time_step.observation)
         action = (
-            lattice_step_towards(env, target) if target is not None else np.zeros(model.n_actions)
+            lattice_step_towards(env, on_the_skin(env, hand, target[:2]), hand)
+            if target is not None
+            else np.zeros(model.n_actions)
         )
         posterior.acted(action)
         time_step = env.step(action)
@@ -394,7 +412,7 @@ def sticker_in_imagination(
         far = (*(physics.sticker_position() + away * (distance_mm + 30) / 1000), 0.0)
         start, plan = physics.joint_positions(), []
         for _ in range(moves):
-            plan.append(lattice_step_towards(env, far))
+            plan.append(lattice_step_towards(env, far, held.hand))
             _step_joints(physics, plan[-1])
         moved_to, moved_taxels = (
             env.task.hand_to_sticker_distance(physics),
@@ -481,8 +499,9 @@ def efe_of_scripted_reach(
       it feels);
     - ``imagined_reach`` / ``imagined_still``: from the first frame that shows the sticker,
       the imagined EFE summed over the actor's horizon for the scripted actions that followed
-      and for keeping still (``samples`` imagined futures each). Reaching pays in the model
-      when ``imagined_reach < imagined_still``.
+      and for keeping still (``samples`` imagined futures each, seeded by the evaluation seed:
+      a rerun gives the same numbers). Reaching pays in the model when
+      ``imagined_reach < imagined_still``.
     """
     model.eval()
     horizon = model.config.actor_critic.horizon
@@ -507,6 +526,13 @@ def efe_of_scripted_reach(
         removal = int(gone[0]) if len(gone) else None
         after = slice(removal, removal + after_steps) if removal is not None else slice(0, 0)
         plan = np.stack(actions[attach_step : attach_step + horizon])
+        # imagination samples the prior: seeded by the evaluation seed, torch's stream untouched
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(EVAL_SEED_BASE + k)
+            imagined_reach = _imagined_efe(model, states[attach_step], plan, samples)
+            imagined_still = _imagined_efe(
+                model, states[attach_step], np.zeros_like(plan), samples
+            )
         episodes.append(
             {
                 "seed": k,
@@ -517,10 +543,8 @@ def efe_of_scripted_reach(
                 "after_never_attached": (
                     float(never[after].mean()) if removal is not None else math.nan
                 ),
-                "imagined_reach": _imagined_efe(model, states[attach_step], plan, samples),
-                "imagined_still": _imagined_efe(
-                    model, states[attach_step], np.zeros_like(plan), samples
-                ),
+                "imagined_reach": imagined_reach,
+                "imagined_still": imagined_still,
             }
         )
     keys = [key for key in episodes[0] if key not in ("seed", "removed_at")]
