@@ -230,13 +230,12 @@ def _hold_near_sticker(
     model: SelfPriorAgent, task: str, k: int, distance_mm: float, hold: int, max_steps: int
 ) -> _Held | None:
     """Evaluation seed ``k`` with the sticker on at step 5 (removal off, so the hand may stay in
-    reach): the hand nearest the sticker then (:func:`~selfprior_mj.probes.scripted.reaching_hand`)
-    slides on the skin of the sticker's patch, by the scripted lattice
-    (:func:`~selfprior_mj.probes.scripted.lattice_step_towards`), to the point ``distance_mm``
-    from the sticker's centre on the line towards where the hand was, and the model filters
-    every frame. Returns the
-    :class:`_Held` at the ``hold``-th frame within 1.5 mm of the point, or ``None`` if the hand
-    never got there in ``max_steps``."""
+    reach): the hand nearest the sticker then
+    (:func:`~selfprior_mj.probes.scripted.reaching_hand`) slides on the skin of the sticker's
+    patch, by the scripted lattice (:func:`~selfprior_mj.probes.scripted.lattice_step_towards`),
+    to the point ``distance_mm`` from the sticker's centre on the line towards where the hand
+    was, and the model filters every frame. Returns the :class:`_Held` at the ``hold``-th frame
+    within 1.5 mm of the point, or ``None`` if the hand never got there in ``max_steps``."""
     env = evaluation_env(task, k, attach_step=5, episode_length=max_steps)
     env.task.removal_steps = 10**9
     physics = env.physics
