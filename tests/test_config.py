@@ -49,6 +49,12 @@ def test_a_bad_choice_is_refused_when_the_config_is_built(section, name, valid) 
         assert getattr(SECTIONS[section](**{name: value}), name) == value
 
 
+@pytest.mark.parametrize("text", ["0.2,-0.3,0", "(0.2, -0.3, 0)", "[0.2, -0.3, 0]"])
+def test_a_tuple_override_reads_bare_parenthesised_or_bracketed_lists(text) -> None:
+    config = apply_overrides(configs.debug(), [f"training.babbling_bias={text}"])
+    assert config.training.babbling_bias == (0.2, -0.3, 0.0)
+
+
 def test_a_categorical_state_needs_two_classes_and_a_uniform_share_below_one() -> None:
     with pytest.raises(ValueError, match="rssm.classes must be at least 2"):
         apply_overrides(configs.debug(), ["rssm.latent=categorical", "rssm.classes=1"])

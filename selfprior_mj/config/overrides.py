@@ -31,7 +31,8 @@ def _parse(text: str, default: Any) -> Any:
     if isinstance(default, float):
         return float(text)
     if isinstance(default, tuple):
-        items = [item for item in text.replace("(", "").replace(")", "").split(",") if item]
+        # "0,0,-0.3", "(0, 0, -0.3)" and "[0, 0, -0.3]" all name the same tuple
+        items = [item for item in text.strip("()[] ").split(",") if item.strip()]
         kind = type(default[0]) if default else float  # the empty tuples are all numbers
         return tuple(kind(item.strip()) for item in items)
     return text
