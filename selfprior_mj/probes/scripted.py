@@ -59,8 +59,9 @@ def _candidates(physics, hand: str, patch: str):
         yield moving, step
     carrying = np.setdiff1d(physics.joints_moving(patch), moving)
     if len(carrying):
-        for step in _lattice(len(carrying))[1:]:  # (its first, all still, is not a second try)
-            yield carrying, step
+        for step in _lattice(len(carrying)):
+            if step.any():  # (keeping still was the first arm's lattice's to try)
+                yield carrying, step
 
 
 def lattice_step_towards(
